@@ -1,0 +1,110 @@
+"""One arm's controller: the QP of §III-B (engine.tasks) solved every tick.
+
+A failed solve never raises: the arm holds (zero joint velocity), the failure is counted and
+its message kept for the status line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import ArmState, manipulability
+from .params import ControllerParams
+from .planner import Reference
+from .solver import QPSolver
+from .tasks import (
+    JointLimits,
+    Limit,
+    NormalTask,
+    PositionTask,
+    Separation,
+    Task,
+    Weights,
+    Workspace,
+    QPBuilder,
+)
+
+
+@dataclass
+class ControlInfo:
+    """What one control step did (for metrics, plots and tests)."""
+
+    found: bool
+    qp_seconds: float
+    message: str
+    nu1_norm: float
+    """‖ν₁‖ (equality slacks)"""
+    nu2_norm: float
+    """‖ν₂‖ (inequality slacks)"""
+    manipulability: float
+    position_error: float
+    """‖p − p_ref‖ [m]"""
+
+
+class ArmController:
+    def __init__(self, params: ControllerParams, n: int, *, blade_radius: float) -> None:
+        self.n = n
+        self.blade_radius = blade_radius
+        self.failures = 0
+        self.last_failure = ""
+        self.configure(params)
+
+    def configure(self, params: ControllerParams) -> None:
+        """Rebuild the tasks, limits, weights and solver from ``params`` (not per tick)."""
+        self.params = params
+        self.position = PositionTask(params.k1)
+        self.normal = NormalTask(params.k1_orientation)
+        self.tasks: list[Task] = [self.position, self.normal]
+        self.limits: list[Limit] = [
+            JointLimits(self.n, params.joint_margin_rad),
+            Separation(params.separation_m, self.blade_radius),
+            Workspace(params.racket_z_min_m),
+        ]
+        joint = np.array(params.joint_weights, dtype=float)
+        if joint.size != self.n:
+            joint = np.resize(joint, self.n)  # a preset for another arm: repeat its weights
+        self.weights = Weights(
+            joint=joint,
+            w1=params.w1,
+            w2=params.w2,
+            manipulability=params.manipulability_weight,
+            k2=params.k2,
+            velocity_scale=params.velocity_scale,
+        )
+        if getattr(self, "solver", None) is None or self.solver.name != params.solver:
+            self.solver = QPSolver(params.solver)
+        self.builder = QPBuilder(self.tasks, self.limits, self.weights, self.n)
+
+    def step(
+        self, state: ArmState, ref: Reference, other: ArmState | None
+    ) -> tuple[np.ndarray, ControlInfo]:
+        """Joint velocities [rad/s] for this tick."""
+        problem = self.builder.build(state, ref, other)
+        lay = self.builder.layout
+        finite = np.isfinite(
+            problem.q.sum() + problem.b.sum() + problem.h.sum() + problem.A.sum() + problem.G.sum()
+        )
+        if not finite:
+            res_found, seconds, message, x = False, 0.0, "QP has non-finite data", None
+        else:
+            res = self.solver.solve(problem)
+            res_found, seconds, message, x = res.found, res.seconds, res.message, res.x
+        err = float(np.linalg.norm(state.p_racket - ref.p))
+        if not res_found or x is None:
+            self.failures += 1
+            self.last_failure = message
+            info = ControlInfo(False, seconds, message, 0.0, 0.0, manipulability(state.J), err)
+            return np.zeros(self.n), info
+        dq = np.clip(x[lay.dq], -state.dq_max, state.dq_max)
+        info = ControlInfo(
+            True,
+            seconds,
+            "",
+            float(np.linalg.norm(x[lay.nu1])),
+            float(np.linalg.norm(x[lay.nu2])),
+            manipulability(state.J),
+            err,
+        )
+        return dq, info

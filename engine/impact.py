@@ -1,0 +1,73 @@
+"""Impact model between a ball and a racket: eqs. (2)–(4) of the report.
+
+Along the racket normal n (unit), with α the coefficient of restitution,
+
+    (ḃ'_n − v'_n) = −α (ḃ_n − v_n)                                                     (2)
+
+and for a racket much heavier than the ball (v'_n = v_n)
+
+    ḃ'_n = ḃ_n + (1 + α)(v_n − ḃ_n);                                                   (3)
+
+the tangential velocity of the ball is unchanged. Two laws choose the racket normal for a
+wanted outgoing velocity:
+
+* ``exact``: by (3) the velocity change is along n, so n ∝ v_out − v_in.
+* ``eq4``: the report's heuristic n' = (−n̂ + n_r)/2 between the directions n̂ before and n'
+  after the impact. Read as the mirror rule it states (the normal bisects the reversed
+  incoming and the outgoing directions), n_r ∝ n' − n̂. Solving (4) literally for n_r instead
+  (n_r = 2n' + n̂) tilts the racket the wrong way for a vertical incoming ball (twice the
+  outgoing angle instead of half of it), so the bisector reading is the one implemented. It
+  equals ``exact`` when the ball's speed is the same before and after; otherwise the ball
+  leaves in a slightly different direction than wanted.
+
+In both cases the racket's normal speed at impact follows from (3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import cross
+
+
+def rebound(v_ball: np.ndarray, v_racket: np.ndarray, n: np.ndarray, alpha: float) -> np.ndarray:
+    """Ball velocity just after the impact, eq. (3). ``n`` is the unit racket normal."""
+    bn = float(v_ball @ n)
+    vn = float(v_racket @ n)
+    return v_ball + (1.0 + alpha) * (vn - bn) * n
+
+
+def racket_normal_speed(v_in: np.ndarray, v_out: np.ndarray, n: np.ndarray, alpha: float) -> float:
+    """Normal speed v_n [m/s] the racket needs so that (3) gives ``v_out·n`` from ``v_in·n``."""
+    return float((v_out @ n + alpha * (v_in @ n)) / (1.0 + alpha))
+
+
+def normal_exact(v_in: np.ndarray, v_out: np.ndarray) -> np.ndarray:
+    """Racket normal from (3): the velocity change is along the normal."""
+    d = v_out - v_in
+    return d / np.linalg.norm(d)
+
+
+def normal_eq4(v_in: np.ndarray, v_out: np.ndarray) -> np.ndarray:
+    """Racket normal from the report's heuristic (4), read as the mirror bisector."""
+    d = v_out / np.linalg.norm(v_out) - v_in / np.linalg.norm(v_in)
+    return d / np.linalg.norm(d)
+
+
+def limit_tilt(n: np.ndarray, nominal: np.ndarray, max_angle: float) -> tuple[np.ndarray, bool]:
+    """Rotate ``n`` towards ``nominal`` until it is within ``max_angle`` [rad] of it.
+
+    Returns the (unit) normal and whether it had to be limited.
+    """
+    nominal = nominal / np.linalg.norm(nominal)
+    c = float(np.clip(n @ nominal, -1.0, 1.0))
+    angle = float(np.arccos(c))
+    if angle <= max_angle:
+        return n, False
+    axis = cross(nominal, n)
+    norm = np.linalg.norm(axis)
+    if norm < 1e-9:
+        return nominal.copy(), True
+    axis /= norm
+    limited = nominal * np.cos(max_angle) + cross(axis, nominal) * np.sin(max_angle)
+    return limited / np.linalg.norm(limited), True

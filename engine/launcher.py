@@ -1,0 +1,132 @@
+"""Introducing balls: a launcher above the rackets drops each ball onto a nominal impact point
+at a time that suits the pattern, one ball at a time, and again after a drop.
+
+The launcher is part of the world (a person feeding balls): it sees the true balls, not the
+observer's estimates. For N balls with flight time F between the rackets, a pattern with
+evenly spaced hits at each racket (every 2F/N, Shannon's theorem with zero dwell) has ball k
+reach the left racket at 2F·k/N (mod 2F); a ball whose slot falls in the second half reaches the
+right racket first, F earlier. Ball k flies in lane k (mod the number of nominal points), so
+balls crossing in opposite directions never share a vertical plane.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .flight import G, descent_time
+from .params import Params
+from .planner import pattern_flight_time
+from .world import MAX_BALLS, World
+
+
+@dataclass
+class Launch:
+    ball: int
+    t_drop: float
+    """when the ball is released [s]"""
+    t_arrival: float
+    """when it reaches the impact height [s]"""
+    side: int
+    position: np.ndarray
+    """release point [m]"""
+
+
+class Launcher:
+    def __init__(self, params: Params) -> None:
+        self.pending: dict[int, Launch] = {}
+        self.launches = 0
+        self.configure(params)
+
+    def configure(self, params: Params) -> None:
+        self.params = params
+        self.count = params.balls.count
+        self.F = pattern_flight_time(params.planner)
+        self.h = params.balls.launch_height_m
+        self.fall_time = math.sqrt(2.0 * self.h / G)
+        self.points = [
+            np.array([pt.position for pt in params.planner.left]),
+            np.array([pt.position for pt in params.planner.right]),
+        ]
+
+    def reset(self) -> None:
+        """Schedule every ball of the pattern (called with the world at t = 0)."""
+        self.pending = {}
+        n = self.count
+        t_first = max(self.params.balls.first_arrival_s, self.fall_time)
+        for k in range(n):
+            tau = 2.0 * self.F * k / n
+            side = 0 if tau < self.F - 1e-9 else 1
+            self._schedule(k, side, t_first + (tau if side == 0 else tau - self.F))
+
+    def _release_point(self, ball: int, side: int) -> np.ndarray:
+        pts = self.points[side]
+        return pts[ball % len(pts)] + np.array([0.0, 0.0, self.h])
+
+    def _schedule(self, ball: int, side: int, t_arrival: float) -> None:
+        self.pending[ball] = Launch(
+            ball, t_arrival - self.fall_time, t_arrival, side, self._release_point(ball, side)
+        )
+
+    def set_count(self, world: World, t: float) -> None:
+        """Bring the number of balls in play to ``count``: park extras, schedule new ones."""
+        for i in range(MAX_BALLS):
+            if i >= self.count:
+                self.pending.pop(i, None)
+                if world.active[i]:
+                    world.park_ball(i)
+            elif not world.active[i] and i not in self.pending:
+                self.schedule_free_slot(world, i, t)
+
+    def _expected_arrivals(self, world: World, t: float) -> list[list[float]]:
+        """When the balls in play (and those about to be) reach each racket's impact height."""
+        out: list[list[float]] = [[], []]
+        z = [float(self.points[s][:, 2].mean()) for s in (0, 1)]
+        for i in np.flatnonzero(world.active):
+            p, v = world.ball_position(i), world.ball_velocity(i)
+            side = 0 if p[1] + v[1] * 0.3 > 0 else 1
+            dt = descent_time(p, v, z[side])
+            if dt is None:
+                continue
+            self._add_cycle(out, side, t + dt)
+        for launch in self.pending.values():
+            self._add_cycle(out, launch.side, launch.t_arrival)
+        return out
+
+    def _add_cycle(self, out: list[list[float]], side: int, t_arr: float) -> None:
+        for m in range(4):
+            out[side].append(t_arr + 2 * m * self.F)
+            out[1 - side].append(t_arr + (2 * m + 1) * self.F)
+
+    def schedule_free_slot(self, world: World, ball: int, t: float, delay: float = 0.0) -> None:
+        """Schedule ``ball`` into the emptiest slot of the running pattern."""
+        expected = self._expected_arrivals(world, t)
+        n = max(self.count, 1)
+        wanted = 0.9 * 2.0 * self.F / n
+        earliest = t + delay + self.fall_time + 0.05
+        candidates = earliest + np.arange(0.0, 2.0 * self.F, 0.005)
+        best = None
+        for side in (0, 1):
+            arr = np.array(expected[side]) if expected[side] else None
+            for tc in candidates:
+                gap = math.inf if arr is None else float(np.min(np.abs(arr - tc)))
+                score = (gap >= wanted, -tc if gap >= wanted else gap)
+                if best is None or score > best[0]:
+                    best = (score, side, tc)
+                if gap >= wanted:
+                    break
+        _, side, tc = best
+        self._schedule(ball, side, float(tc))
+
+    def tick(self, world: World, t: float) -> list[int]:
+        """Release the balls whose time has come; returns their indices."""
+        released = []
+        for ball, launch in list(self.pending.items()):
+            if t + 1e-9 >= launch.t_drop:
+                world.place_ball(ball, launch.position, np.zeros(3))
+                del self.pending[ball]
+                released.append(ball)
+                self.launches += 1
+        return released

@@ -1,0 +1,265 @@
+"""Ball observer: one filterpy Kalman filter per ball on the discrete form of eq. (1).
+
+Detections arrive late and unlabelled. Each track keeps its filter at the capture time of its
+last detection; a frame is associated to the tracks by Mahalanobis gating around each track's
+prediction at the frame's capture time (nearest pairs first); detections left over start new
+tracks; tracks not seen for ``timeout_s`` are dropped.
+
+Impacts: the controller knows its rackets' motion exactly (joint encoders), so the observer keeps
+a short history of each racket's pose and velocity. With ``impact = "model"``, whenever a
+track's predicted path crosses a racket blade the filter applies eq. (3) at that instant (with
+the model's α) and inflates its covariance; with ``"reinit"`` it does nothing special, the
+post-impact detections fall outside the gate and start a fresh track.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from .flight import GRAVITY, discrete_model, propagate
+from .kinematics import ArmState
+from .params import ObserverParams
+
+_H = np.hstack((np.eye(3), np.zeros((3, 3))))
+_HISTORY = 512
+
+
+@dataclass
+class BallEstimate:
+    """A track's estimate extrapolated to the present."""
+
+    track: int
+    t: float
+    p: np.ndarray
+    v: np.ndarray
+    position_std: float
+    """√(trace of the position covariance / 3) [m]"""
+    confirmed: bool
+    t_last_impact: float | None
+    """time of the last modelled racket impact [s]"""
+
+
+class RacketHistory:
+    """Ring buffer of one racket's blade centre, normal and velocity (controller side)."""
+
+    def __init__(self) -> None:
+        self.t = np.full(_HISTORY, -np.inf)
+        self.p = np.zeros((_HISTORY, 3))
+        self.n = np.zeros((_HISTORY, 3))
+        self.v = np.zeros((_HISTORY, 3))
+        self.i = 0
+
+    def record(self, t: float, state: ArmState) -> None:
+        k = self.i % _HISTORY
+        self.t[k] = t
+        self.p[k] = state.p_racket
+        self.n[k] = state.R_racket[:, 2]
+        self.v[k] = state.v_racket
+        self.i += 1
+
+    def window(self, t0: float, t1: float) -> np.ndarray:
+        """Indices (oldest first) of the samples in [last sample ≤ t0, t1]."""
+        n = min(self.i, _HISTORY)
+        if n == 0:
+            return np.zeros(0, dtype=int)
+        idx = (np.arange(self.i - n, self.i)) % _HISTORY
+        ts = self.t[idx]
+        first = max(int(np.searchsorted(ts, t0, side="right")) - 1, 0)
+        last = int(np.searchsorted(ts, t1, side="right"))
+        return idx[first:last]
+
+
+class Track:
+    def __init__(self, ident: int, t: float, z: np.ndarray, params: ObserverParams) -> None:
+        self.id = ident
+        kf = KalmanFilter(dim_x=6, dim_z=3)
+        kf.x = np.r_[z, 0.0, 0.0, 0.0]
+        kf.P = np.diag([params.measurement_noise_m**2] * 3 + [params.init_velocity_std**2] * 3)
+        kf.H = _H
+        kf.R = np.eye(3) * params.measurement_noise_m**2
+        self.kf = kf
+        self.t = t
+        self.t_seen = t
+        self.updates = 1
+        self.t_impact: float | None = None
+
+
+class Observer:
+    """See the module docstring."""
+
+    def __init__(
+        self,
+        params: ObserverParams,
+        *,
+        alpha: float,
+        ball_radius: float,
+        blade_radius: float,
+        blade_half_thickness: float,
+        n_arms: int = 2,
+    ) -> None:
+        self.ball_radius = ball_radius
+        self.blade_radius = blade_radius
+        self.contact_offset = ball_radius + blade_half_thickness
+        self.n_arms = n_arms
+        self.configure(params, alpha)
+        self.reset()
+
+    def configure(self, params: ObserverParams, alpha: float) -> None:
+        self.params = params
+        self.alpha = alpha
+        self._R = np.eye(3) * params.measurement_noise_m**2
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def reset(self) -> None:
+        self.tracks: list[Track] = []
+        self.rackets = [RacketHistory() for _ in range(self.n_arms)]
+        self._next_id = 0
+        self.frames = 0
+        self.impacts_modelled = 0
+
+    # -- model ---------------------------------------------------------------------------------
+
+    def _model(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        key = round(dt, 7)
+        m = self._cache.get(key)
+        if m is None:
+            F, B = discrete_model(dt)
+            q = self.params.accel_noise**2
+            Q = np.zeros((6, 6))
+            Q[:3, :3] = np.eye(3) * q * dt**3 / 3
+            Q[:3, 3:] = Q[3:, :3] = np.eye(3) * q * dt**2 / 2
+            Q[3:, 3:] = np.eye(3) * q * dt
+            m = (F, B, Q)
+            if len(self._cache) < 256:
+                self._cache[key] = m
+        return m
+
+    def _find_impact(
+        self, p: np.ndarray, v: np.ndarray, t0: float, t1: float
+    ) -> tuple[float, int, np.ndarray, np.ndarray] | None:
+        """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]."""
+        best = None
+        for a, hist in enumerate(self.rackets):
+            idx = hist.window(t0, t1)
+            if len(idx) < 2:
+                continue
+            tau = (hist.t[idx] - t0)[:, None]
+            b = p + v * tau + 0.5 * GRAVITY * tau * tau
+            rel = b - hist.p[idx]
+            nrm = hist.n[idx]
+            s = np.einsum("ij,ij->i", rel, nrm) - self.contact_offset
+            crossing = (s[:-1] > 0.0) & (s[1:] <= 0.0)
+            if not crossing.any():
+                continue
+            for k in np.flatnonzero(crossing) + 1:
+                lateral = rel[k] - (rel[k] @ nrm[k]) * nrm[k]
+                vb = v + GRAVITY * tau[k, 0]
+                approaching = (vb - hist.v[idx[k]]) @ nrm[k] < 0.0
+                if approaching and np.linalg.norm(lateral) <= self.blade_radius:
+                    tk = float(hist.t[idx[k]])
+                    if best is None or tk < best[0]:
+                        best = (tk, a, nrm[k].copy(), hist.v[idx[k]].copy())
+                    break
+        return best
+
+    def _advance(self, track: Track, t1: float) -> None:
+        """Predict ``track`` to ``t1``, through a modelled impact if its path meets a racket."""
+        kf = track.kf
+        if self.params.impact == "model":
+            x = kf.x
+            hit = self._find_impact(x[:3].copy(), x[3:].copy(), track.t, t1)
+            if hit is not None:
+                t_hit, _arm, n, v_racket = hit
+                self._predict(kf, t_hit - track.t)
+                alpha = self.alpha
+                # eq. (3) on the state, and its Jacobian on the covariance
+                M = np.eye(6)
+                M[3:, 3:] -= (1.0 + alpha) * np.outer(n, n)
+                vel = kf.x[3:]
+                vel_out = vel + (1.0 + alpha) * float((v_racket - vel) @ n) * n
+                kf.x = np.r_[kf.x[:3], vel_out]
+                kf.P = M @ kf.P @ M.T + np.diag(
+                    [self.params.impact_position_std_m**2] * 3
+                    + [self.params.impact_velocity_std**2] * 3
+                )
+                track.t = t_hit
+                track.t_impact = t_hit
+                self.impacts_modelled += 1
+        self._predict(kf, t1 - track.t)
+        track.t = t1
+
+    def _predict(self, kf: KalmanFilter, dt: float) -> None:
+        if dt <= 0.0:
+            return
+        F, B, Q = self._model(dt)
+        kf.predict(u=GRAVITY, B=B, F=F, Q=Q)
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def record_rackets(self, t: float, states: list[ArmState]) -> None:
+        for hist, s in zip(self.rackets, states, strict=True):
+            hist.record(t, s)
+
+    def on_frame(self, t_capture: float, points: np.ndarray) -> None:
+        """Process one delivered camera frame (capture time ``t_capture`` [s])."""
+        self.frames += 1
+        p = self.params
+        for tr in self.tracks:
+            if tr.t < t_capture:
+                self._advance(tr, t_capture)
+        # gating: Mahalanobis distance of every (track, detection) pair
+        pairs = []
+        for ti, tr in enumerate(self.tracks):
+            if tr.t > t_capture + 1e-9:  # frames out of order cannot happen; be safe
+                continue
+            S = tr.kf.P[:3, :3] + self._R
+            Sinv = np.linalg.inv(S)
+            d = points - tr.kf.x[:3]
+            m2 = np.einsum("ij,jk,ik->i", d, Sinv, d)
+            for di in np.flatnonzero(m2 <= p.gate**2):
+                pairs.append((m2[di], ti, di))
+        pairs.sort()
+        used_t, used_d = set(), set()
+        for _, ti, di in pairs:
+            if ti in used_t or di in used_d:
+                continue
+            used_t.add(ti)
+            used_d.add(di)
+            tr = self.tracks[ti]
+            tr.kf.update(points[di], R=self._R)
+            tr.t_seen = t_capture
+            tr.updates += 1
+        for di in range(len(points)):
+            if di not in used_d:
+                self.tracks.append(Track(self._next_id, t_capture, points[di], p))
+                self._next_id += 1
+        self.tracks = [tr for tr in self.tracks if t_capture - tr.t_seen <= p.timeout_s]
+
+    # -- outputs -------------------------------------------------------------------------------
+
+    def estimates(self, t: float, *, confirmed_only: bool = True) -> list[BallEstimate]:
+        """Every track's state extrapolated to ``t`` [s] (through modelled impacts)."""
+        out = []
+        for tr in self.tracks:
+            confirmed = tr.updates >= self.params.confirm_detections
+            if confirmed_only and not confirmed:
+                continue
+            x = tr.kf.x
+            p, v = x[:3].copy(), x[3:].copy()
+            t_impact = tr.t_impact
+            t0 = tr.t
+            if self.params.impact == "model" and t > t0:
+                hit = self._find_impact(p, v, t0, t)
+                if hit is not None:
+                    t_hit, _a, n, v_r = hit
+                    p, v = propagate(p, v, t_hit - t0)
+                    v = v + (1.0 + self.alpha) * float((v_r - v) @ n) * n
+                    t0 = t_hit
+                    t_impact = t_hit
+            p, v = propagate(p, v, t - t0)
+            std = float(np.sqrt(np.trace(tr.kf.P[:3, :3]) / 3.0))
+            out.append(BallEstimate(tr.id, t, p, v, std, confirmed, t_impact))
+        return out

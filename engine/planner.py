@@ -1,0 +1,393 @@
+"""Impact planner: which racket hits which ball, where, when and how — and the racket's
+reference motion, a timed sinusoid, that gets it there.
+
+For every confirmed track the planner predicts where it descends through each racket's impact
+height (eq. (1)); the racket with a nominal point b_j^i nearest to that intercept takes it. A
+racket hits its balls in order of arrival, never two closer than it can move between. For the
+next hit it plans the throw to the nominal point of the other racket in the same lane (the
+cascade), with the flight time nudged so that the balls' arrivals at the other racket stay
+apart; the racket normal comes from eq. (3) (``exact``) or the report's (4) (``eq4``), its
+normal speed from eq. (3) with the model's α.
+
+The reference between hits is a timed sinusoid: a (1 − cos) blend of position and normal from
+where the racket was to the swing's start, then a half sine along the normal through the
+impact point with the planned normal speed at the planned time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import flight, impact
+from .kinematics import slerp_normal
+from .observer import BallEstimate
+from .params import ImpactPoint, PlannerParams
+
+# A plan is committed once the swing has started, and a hit sooner than this is not taken.
+_MIN_LEAD_S = 0.03
+
+
+@dataclass
+class Reference:
+    """The racket's wanted motion at one instant (world frame)."""
+
+    p: np.ndarray
+    """blade centre [m]"""
+    v: np.ndarray
+    """blade centre velocity [m/s] (feed-forward)"""
+    n: np.ndarray
+    """blade normal (unit)"""
+    w: np.ndarray
+    """angular velocity [rad/s] (feed-forward)"""
+
+
+@dataclass
+class HitPlan:
+    """One planned impact of one racket with one ball."""
+
+    arm: int
+    track: int
+    t_hit: float
+    """planned impact time [s]"""
+    ball_hit: np.ndarray
+    """ball centre at the impact [m]"""
+    v_in: np.ndarray
+    """ball velocity just before [m/s] (predicted)"""
+    v_out: np.ndarray
+    """wanted ball velocity just after [m/s]"""
+    normal: np.ndarray
+    """racket normal at the impact"""
+    v_normal: float
+    """racket speed along the normal at the impact [m/s], eq. (3)"""
+    racket_hit: np.ndarray
+    """blade centre at the impact [m]"""
+    target: np.ndarray
+    """where the ball is sent: a nominal point of the other racket [m]"""
+    lane: int
+    """index of the nominal point nearest the intercept"""
+    flight_time: float
+    """flight time of the throw [s]"""
+    tilt_limited: bool = False
+
+
+@dataclass
+class Arrival:
+    """A track's predicted descent through one racket's impact height."""
+
+    track: int
+    arm: int
+    t: float
+    p: np.ndarray
+    v: np.ndarray
+    lane: int
+    distance: float
+    """horizontal distance from the nearest nominal point [m]"""
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def nominal_flight_time(params: PlannerParams, p0: np.ndarray, p1: np.ndarray) -> float:
+    if params.throw == "apex":
+        return flight.apex_flight_time(p0, p1, params.apex_height_m)
+    return params.flight_time_s
+
+
+def pattern_flight_time(params: PlannerParams) -> float:
+    """Flight time F between the two middle nominal points (for Shannon's prediction)."""
+    a = np.array(params.left[len(params.left) // 2].position)
+    b = np.array(params.right[len(params.right) // 2].position)
+    return nominal_flight_time(params, a, b)
+
+
+@dataclass
+class _Segment:
+    """Where the current reference segment starts."""
+
+    t0: float
+    p0: np.ndarray
+    n0: np.ndarray
+
+
+@dataclass
+class ArmPlanner:
+    """The reference of one racket: plans are given to it, it turns them into motion."""
+
+    index: int
+    points: tuple[ImpactPoint, ...]
+    contact_offset: float
+    """ball radius + half the blade thickness [m]"""
+    swing_time: float
+    rest_time: float = 0.5
+    plan: HitPlan | None = None
+    segment: _Segment | None = None
+    last_hit_t: float = -math.inf
+    last_plan: HitPlan | None = None
+    history: list[HitPlan] = field(default_factory=list)
+    """plans that reached their impact time (for tests and metrics)"""
+
+    def rest_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        pt = self.points[len(self.points) // 2]
+        n = _unit(pt.normal)
+        return np.array(pt.position) - self.contact_offset * n, n
+
+    def start(self, t: float, p: np.ndarray, n: np.ndarray) -> None:
+        self.segment = _Segment(t, p.copy(), n.copy())
+        self.plan = None
+
+    def swing_amplitude(self, plan: HitPlan) -> float:
+        return plan.v_normal * self.swing_time / math.pi
+
+    def set_plan(self, t: float, plan: HitPlan | None) -> None:
+        """Adopt ``plan`` (same ball: update in place; new ball: start a new segment here)."""
+        if plan is None:
+            if self.plan is not None:
+                ref = self.reference(t)
+                self.segment = _Segment(t, ref.p, ref.n)
+                self.plan = None
+            return
+        if self.plan is None or self.plan.track != plan.track:
+            ref = self.reference(t)
+            self.segment = _Segment(t, ref.p, ref.n)
+        self.plan = plan
+
+    def committed(self, t: float) -> bool:
+        """Whether the racket is in (or past the start of) its swing for the current plan."""
+        return self.plan is not None and t >= self.plan.t_hit - self.swing_time / 2
+
+    def finish_if_done(self, t: float) -> None:
+        """End the plan once the follow-through is over; the next segment starts there."""
+        plan = self.plan
+        if plan is not None and t >= plan.t_hit + self.swing_time / 2:
+            A = self.swing_amplitude(plan)
+            self.segment = _Segment(
+                plan.t_hit + self.swing_time / 2, plan.racket_hit + A * plan.normal, plan.normal
+            )
+            self.last_hit_t = plan.t_hit
+            self.last_plan = plan
+            self.history.append(plan)
+            if len(self.history) > 10000:
+                del self.history[:5000]
+            self.plan = None
+
+    def reference(self, t: float) -> Reference:
+        seg = self.segment
+        if seg is None:
+            p, n = self.rest_pose()
+            return Reference(p, np.zeros(3), n, np.zeros(3))
+        plan = self.plan
+        if plan is None:
+            goal_p, goal_n = self.rest_pose()
+            t_end = seg.t0 + self.rest_time
+            return _blend(seg, goal_p, goal_n, t_end, t)
+        Ts = self.swing_time
+        A = self.swing_amplitude(plan)
+        t_swing = plan.t_hit - Ts / 2
+        if t < t_swing:
+            return _blend(seg, plan.racket_hit - A * plan.normal, plan.normal, t_swing, t)
+        phase = math.pi * (min(t, plan.t_hit + Ts / 2) - plan.t_hit) / Ts
+        p = plan.racket_hit + plan.normal * A * math.sin(phase)
+        speed = A * math.pi / Ts * math.cos(phase) if t <= plan.t_hit + Ts / 2 else 0.0
+        return Reference(p, plan.normal * speed, plan.normal.copy(), np.zeros(3))
+
+
+def _blend(seg: _Segment, goal_p: np.ndarray, goal_n: np.ndarray, t_end: float, t: float) -> Reference:
+    """Timed sinusoid from the segment start to a goal: s = (1 − cos πτ)/2."""
+    T = t_end - seg.t0
+    if T <= 1e-6:
+        tau, dtau = 1.0, 0.0
+    else:
+        tau = min(max((t - seg.t0) / T, 0.0), 1.0)
+        dtau = 1.0 / T if 0.0 < tau < 1.0 else 0.0
+    s = 0.5 * (1.0 - math.cos(math.pi * tau))
+    ds = 0.5 * math.pi * math.sin(math.pi * tau) * dtau
+    d = goal_p - seg.p0
+    n, axis, angle = slerp_normal(seg.n0, goal_n, s)
+    return Reference(seg.p0 + d * s, d * ds, n, axis * angle * ds)
+
+
+class Planner:
+    """Assigns balls to rackets and plans every racket's next hit (see the module docstring)."""
+
+    def __init__(self, params: PlannerParams, *, contact_offset: float, ball_count: int) -> None:
+        self.contact_offset = contact_offset
+        self.arms = [
+            ArmPlanner(0, params.left, contact_offset, params.swing_time_s),
+            ArmPlanner(1, params.right, contact_offset, params.swing_time_s),
+        ]
+        self.arrivals: list[Arrival] = []
+        self.configure(params, ball_count)
+
+    def configure(self, params: PlannerParams, ball_count: int) -> None:
+        self.params = params
+        self.ball_count = max(ball_count, 1)
+        self.arms[0].points = params.left
+        self.arms[1].points = params.right
+        for a in self.arms:
+            a.swing_time = params.swing_time_s
+        self._points = [
+            np.array([pt.position for pt in params.left]),
+            np.array([pt.position for pt in params.right]),
+        ]
+        self._normals = [
+            np.array([_unit(pt.normal) for pt in params.left]),
+            np.array([_unit(pt.normal) for pt in params.right]),
+        ]
+        self._heights = [float(pts[:, 2].mean()) for pts in self._points]
+
+    def reset(self) -> None:
+        for a in self.arms:
+            a.plan = None
+            a.segment = None
+            a.last_hit_t = -math.inf
+            a.last_plan = None
+            a.history.clear()
+        self.arrivals = []
+
+    # -- prediction ----------------------------------------------------------------------------
+
+    def _arrival(self, est: BallEstimate, arm: int) -> Arrival | None:
+        """Where and when ``est`` descends through racket ``arm``'s impact height."""
+        pts = self._points[arm]
+        best = None
+        for lane in range(len(pts)):
+            z = pts[lane, 2]
+            dt = flight.descent_time(est.p, est.v, z)
+            if dt is None:
+                continue
+            p, v = flight.propagate(est.p, est.v, dt)
+            dist = float(np.hypot(*(p[:2] - pts[lane, :2])))
+            if best is None or dist < best.distance:
+                best = Arrival(est.track, arm, est.t + dt, p, v, lane, dist)
+        return best
+
+    def predict_arrivals(self, estimates: list[BallEstimate]) -> list[Arrival]:
+        out = []
+        for est in estimates:
+            cands = [a for a in (self._arrival(est, 0), self._arrival(est, 1)) if a is not None]
+            cands = [a for a in cands if a.distance <= self.params.reach_m]
+            if cands:
+                out.append(min(cands, key=lambda a: a.distance))
+        out.sort(key=lambda a: a.t)
+        return out
+
+    def move_time(self, arm: int, p_from: np.ndarray, p_to: np.ndarray) -> float:
+        """Time the racket needs between two hits: its swing plus a sinusoidal move whose
+        peak speed is ``racket_speed_max``."""
+        d = float(np.linalg.norm(p_to - p_from))
+        return self.params.swing_time_s + math.pi * d / (2.0 * self.params.racket_speed_max)
+
+    # -- planning ------------------------------------------------------------------------------
+
+    def _plan_hit(self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None) -> HitPlan:
+        pp = self.params
+        other = 1 - arr.arm
+        target_lane = min(arr.lane, len(self._points[other]) - 1)
+        target = self._points[other][target_lane]
+        F = nominal_flight_time(pp, arr.p, target)
+        F = self._choose_flight_time(arr, arrivals, target, F, previous)
+        v_out = flight.throw_velocity(arr.p, target, F)
+        law = impact.normal_exact if pp.normal_law == "exact" else impact.normal_eq4
+        n = law(arr.v, v_out)
+        n, limited = impact.limit_tilt(
+            n, self._normals[arr.arm][arr.lane], math.radians(pp.max_tilt_deg)
+        )
+        vn = impact.racket_normal_speed(arr.v, v_out, n, pp.alpha)
+        return HitPlan(
+            arm=arr.arm,
+            track=arr.track,
+            t_hit=arr.t,
+            ball_hit=arr.p,
+            v_in=arr.v,
+            v_out=v_out,
+            normal=n,
+            v_normal=vn,
+            racket_hit=arr.p - self.contact_offset * n,
+            target=target,
+            lane=arr.lane,
+            flight_time=F,
+            tilt_limited=limited,
+        )
+
+    def _choose_flight_time(
+        self,
+        arr: Arrival,
+        arrivals: list[Arrival],
+        target: np.ndarray,
+        F: float,
+        previous: HitPlan | None,
+    ) -> float:
+        """Nudge the flight time so the ball reaches the other racket well apart from the
+        other balls expected there ("change the apex" rather than have two balls due at once).
+
+        Expected at the other racket: the balls flying there now, and the balls about to reach
+        this racket (they are thrown on after one flight time)."""
+        pp = self.params
+        adjust = pp.flight_time_adjust_s
+        if adjust <= 0.0 or self.ball_count <= 1:
+            return F
+        other = 1 - arr.arm
+        expected = [a.t for a in arrivals if a.arm == other and a.track != arr.track]
+        expected += [a.t + F for a in arrivals if a.arm == arr.arm and a.track != arr.track]
+        if not expected:
+            return F
+        expected_arr = np.array(expected)
+        wanted = max(0.8 * 2.0 * F / self.ball_count, pp.min_hit_interval_s)
+
+        def gap(f: float) -> float:
+            return float(np.min(np.abs(expected_arr - (arr.t + f))))
+
+        if previous is not None and previous.track == arr.track:
+            f_prev = previous.flight_time
+            if abs(f_prev - F) <= adjust + 1e-9 and gap(f_prev) >= wanted:
+                return f_prev  # hysteresis: keep a choice that still works
+        candidates = F + np.linspace(-adjust, adjust, int(round(2 * adjust / 0.005)) + 1)
+        candidates = candidates[candidates > 0.2]
+        if len(candidates) == 0:
+            return F
+        gaps = np.array([gap(f) for f in candidates])
+        ok = gaps >= wanted
+        if ok.any():
+            c = candidates[ok]
+            return float(c[np.argmin(np.abs(c - F))])
+        return float(candidates[np.argmax(gaps)])
+
+    def update(self, t: float, estimates: list[BallEstimate]) -> None:
+        """Re-plan every racket's next hit from the current estimates."""
+        for a in self.arms:
+            a.finish_if_done(t)
+        arrivals = self.predict_arrivals(estimates)
+        self.arrivals = arrivals
+        for a in self.arms:
+            mine = [x for x in arrivals if x.arm == a.index]
+            current = a.plan
+            if a.committed(t):
+                arr = next((x for x in mine if x.track == current.track), None)
+                if arr is not None and abs(arr.t - current.t_hit) < 0.05:
+                    a.set_plan(t, self._plan_hit(arr, arrivals, current))
+                continue
+            chosen = None
+            for x in mine:
+                if x.t < t + _MIN_LEAD_S:
+                    continue
+                if a.last_plan is not None:
+                    need = self.move_time(a.index, a.last_plan.racket_hit, x.p)
+                    if x.t - a.last_hit_t < need:
+                        continue
+                chosen = x
+                break
+            if chosen is None:
+                a.set_plan(t, None)
+                continue
+            previous = current if current is not None and current.track == chosen.track else None
+            a.set_plan(t, self._plan_hit(chosen, arrivals, previous))
+
+    def references(self, t: float) -> list[Reference]:
+        for a in self.arms:
+            a.finish_if_done(t)
+        return [a.reference(t) for a in self.arms]

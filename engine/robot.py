@@ -1,0 +1,229 @@
+"""Arms in DART: loaded from URDF, a racket welded to each tip, read as :class:`ArmState`.
+
+Any URDF works: the preset names, per arm, the file, the first and last link of the arm's
+chain, where the URDF's root sits in the world, where the racket sits on the tip and the home
+configuration. Arms that name the same file and the same mount pose share one loaded skeleton
+(one URDF holding both arms); otherwise each arm loads its own copy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import dartpy as dart
+import numpy as np
+
+from .kinematics import ArmState, transform
+from .params import ArmParams, ParamError, RacketParams
+
+_RACKET_COLOR = np.array([0.75, 0.12, 0.1])
+_HANDLE_COLOR = np.array([0.55, 0.36, 0.2])
+_HANDLE_RADIUS = 0.013
+
+
+class RobotError(ParamError):
+    """The robot description cannot be loaded as the preset says."""
+
+
+def _isometry(T: np.ndarray) -> dart.math.Isometry3:
+    iso = dart.math.Isometry3()
+    iso.set_rotation(T[:3, :3])
+    iso.set_translation(T[:3, 3])
+    return iso
+
+
+def load_skeleton(path: Path, name: str, key: str) -> dart.dynamics.Skeleton:
+    if not path.is_file():
+        raise RobotError(key, f"URDF file {str(path)!r} does not exist")
+    loader = dart.utils.DartLoader()
+    opts = loader.getOptions()
+    opts.mDefaultRootJointType = dart.utils.DartLoaderRootJointType.FIXED
+    loader.setOptions(opts)
+    skel = loader.parseSkeleton(str(path))
+    if skel is None:
+        raise RobotError(key, f"DART could not parse {str(path)!r} as URDF")
+    skel.setName(name)
+    return skel
+
+
+@dataclass
+class DartArm:
+    """One arm inside a DART skeleton, with its racket."""
+
+    name: str
+    skeleton: dart.dynamics.Skeleton
+    dofs: np.ndarray
+    """indices of the arm's joints among the skeleton's dofs"""
+    tip: dart.dynamics.BodyNode
+    racket: dart.dynamics.BodyNode
+    blade: dart.dynamics.ShapeNode
+    home: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    dq_max: np.ndarray
+    jac_columns: np.ndarray
+    """columns of the racket's Jacobian that belong to the arm's dofs"""
+
+    def read_state(self) -> ArmState:
+        """The arm's joint state and the racket's kinematics, from the encoders (exact)."""
+        q_all = self.skeleton.getPositions()
+        dq_all = self.skeleton.getVelocities()
+        J6 = self.racket.getWorldJacobian(np.zeros(3))[:, self.jac_columns]
+        J = np.vstack((J6[3:], J6[:3]))
+        T = self.racket.getWorldTransform().matrix()
+        dq = dq_all[self.dofs]
+        twist = J @ dq
+        return ArmState(
+            q=q_all[self.dofs],
+            dq=dq,
+            q_min=self.q_min,
+            q_max=self.q_max,
+            dq_max=self.dq_max,
+            p_racket=T[:3, 3].copy(),
+            R_racket=T[:3, :3].copy(),
+            J=J,
+            p_wrist=self.tip.getWorldTransform().translation(),
+            v_racket=twist[:3],
+            w_racket=twist[3:],
+        )
+
+    def set_positions(self, q: np.ndarray) -> None:
+        q_all = self.skeleton.getPositions()
+        q_all[self.dofs] = q
+        self.skeleton.setPositions(q_all)
+        dq_all = self.skeleton.getVelocities()
+        dq_all[self.dofs] = 0.0
+        self.skeleton.setVelocities(dq_all)
+
+
+def _chain_dofs(skel, base: dart.dynamics.BodyNode, tip: dart.dynamics.BodyNode) -> list[int]:
+    base_dofs = {base.getDependentGenCoordIndex(i) for i in range(base.getNumDependentGenCoords())}
+    return [
+        tip.getDependentGenCoordIndex(i)
+        for i in range(tip.getNumDependentGenCoords())
+        if tip.getDependentGenCoordIndex(i) not in base_dofs
+    ]
+
+
+def _add_racket(
+    skel, tip: dart.dynamics.BodyNode, arm: ArmParams, racket: RacketParams, name: str
+) -> tuple[dart.dynamics.BodyNode, dart.dynamics.ShapeNode]:
+    joint, body = skel.createWeldJointAndBodyNodePair(tip)
+    joint.setName(f"{name}_racket_mount")
+    body.setName(f"{name}_racket")
+    joint.setTransformFromParentBodyNode(_isometry(transform(arm.racket_xyz, arm.racket_rpy)))
+    r, h = racket.blade_radius_m, racket.blade_thickness_m
+    body.setMass(racket.mass_kg)
+    body.setMomentOfInertia(
+        racket.mass_kg * (3 * r * r + h * h) / 12,
+        racket.mass_kg * (3 * r * r + h * h) / 12,
+        racket.mass_kg * r * r / 2,
+    )
+    blade = body.createShapeNode(dart.dynamics.CylinderShape(r, h))
+    blade.setName(f"{name}_blade")
+    blade.createVisualAspect().setColor(_RACKET_COLOR)
+    blade.createCollisionAspect()
+    dyn = blade.createDynamicsAspect()
+    dyn.setRestitutionCoeff(1.0)
+    dyn.setFrictionCoeff(1.0)
+    if racket.handle_length_m > 0:
+        handle = body.createShapeNode(
+            dart.dynamics.CylinderShape(_HANDLE_RADIUS, racket.handle_length_m)
+        )
+        handle.setName(f"{name}_handle")
+        T = transform((0.0, r + racket.handle_length_m / 2, 0.0), (np.pi / 2, 0.0, 0.0))
+        handle.setRelativeTransform(_isometry(T))
+        handle.createVisualAspect().setColor(_HANDLE_COLOR)
+        handle.createCollisionAspect()
+        handle.createDynamicsAspect().setRestitutionCoeff(1.0)
+    return body, blade
+
+
+def load_arms(
+    world: dart.simulation.World,
+    arms: dict[str, ArmParams],
+    racket: RacketParams,
+    root: Path,
+) -> list[DartArm]:
+    """Load the arms' URDFs into ``world`` (sharing skeletons where file and mount agree)."""
+    skeletons: dict[tuple, dart.dynamics.Skeleton] = {}
+    result = []
+    for name, arm in arms.items():
+        key = f"robot.{name}"
+        path = Path(arm.urdf)
+        if not path.is_absolute():
+            path = root / path
+        ident = (str(path.resolve()), tuple(arm.mount_xyz), tuple(arm.mount_rpy))
+        skel = skeletons.get(ident)
+        if skel is None:
+            skel = load_skeleton(path, f"robot{len(skeletons)}", f"{key}.urdf")
+            mount = _isometry(transform(arm.mount_xyz, arm.mount_rpy))
+            skel.getRootJoint().setTransformFromParentBodyNode(mount)
+            world.addSkeleton(skel)
+            skeletons[ident] = skel
+        links = [skel.getBodyNode(i).getName() for i in range(skel.getNumBodyNodes())]
+        base = skel.getBodyNode(arm.base_link)
+        if base is None:
+            raise RobotError(
+                f"{key}.base_link", f"no link {arm.base_link!r} in {path.name} ({', '.join(links)})"
+            )
+        tip = skel.getBodyNode(arm.tip_link)
+        if tip is None:
+            raise RobotError(
+                f"{key}.tip_link", f"no link {arm.tip_link!r} in {path.name} ({', '.join(links)})"
+            )
+        dofs = _chain_dofs(skel, base, tip)
+        if not dofs:
+            raise RobotError(
+                f"{key}.tip_link", f"{arm.tip_link!r} does not descend from {arm.base_link!r}"
+            )
+        joint_of = {
+            j.getIndexInSkeleton(k): j for j in skel.getJoints() for k in range(j.getNumDofs())
+        }
+        for d in dofs:
+            joint = joint_of[d]
+            if joint.getType() != "RevoluteJoint":
+                raise RobotError(
+                    f"{key}.tip_link",
+                    f"joint {joint.getName()!r} is a {joint.getType()}; only revolute joints "
+                    "are supported in the arm's chain",
+                )
+        if len(arm.home) != len(dofs):
+            raise RobotError(
+                f"{key}.home", f"has {len(arm.home)} values but the chain has {len(dofs)} joints"
+            )
+        racket_bn, blade = _add_racket(skel, tip, arm, racket, name)
+        dep = [racket_bn.getDependentGenCoordIndex(i) for i in range(racket_bn.getNumDependentGenCoords())]
+        columns = np.array([dep.index(d) for d in dofs])
+        for d in dofs:
+            joint_of[d].setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+        dofs_arr = np.array(dofs)
+        q_min = np.array([skel.getPositionLowerLimit(d) for d in dofs])
+        q_max = np.array([skel.getPositionUpperLimit(d) for d in dofs])
+        dq_max = np.array([skel.getVelocityUpperLimit(d) for d in dofs])
+        dq_max = np.where(np.isfinite(dq_max) & (dq_max > 0), dq_max, 2.0)
+        home = np.array(arm.home)
+        outside = (home < q_min) | (home > q_max)
+        if outside.any():
+            i = int(np.argmax(outside))
+            raise RobotError(
+                f"{key}.home.{i}",
+                f"{home[i]:.4f} rad is outside the joint's limits [{q_min[i]:.4f}, {q_max[i]:.4f}]",
+            )
+        result.append(
+            DartArm(
+                name=name,
+                skeleton=skel,
+                dofs=dofs_arr,
+                tip=tip,
+                racket=racket_bn,
+                blade=blade,
+                home=home,
+                q_min=np.clip(q_min, -1e3, 1e3),
+                q_max=np.clip(q_max, -1e3, 1e3),
+                dq_max=dq_max,
+                jac_columns=columns,
+            )
+        )
+    return result

@@ -1,0 +1,123 @@
+"""Solving the QP: through qpsolvers, the solver selectable, warm-started.
+
+qpsolvers re-runs OSQP's setup on every call (~0.4 ms here), so for ``osqp`` this module keeps
+one OSQP workspace per arm and only updates its numbers (fixed sparsity pattern), warm-started
+from the previous solution. Every other solver goes through ``qpsolvers.solve_problem`` with
+the previous solution as ``initvals`` (solvers that cannot warm-start ignore it).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+SOLVERS = ("daqp", "osqp", "quadprog", "proxqp")
+
+
+class SolverUnavailable(RuntimeError):
+    pass
+
+
+@dataclass
+class QPResult:
+    x: np.ndarray | None
+    found: bool
+    seconds: float
+    message: str = ""
+
+
+class QPSolver:
+    """Solves successive QPs of one arm (same sizes between calls)."""
+
+    def __init__(self, name: str) -> None:
+        if name not in SOLVERS:
+            raise SolverUnavailable(f"unknown QP solver {name!r}; choose one of {', '.join(SOLVERS)}")
+        if name not in qpsolvers.available_solvers:
+            raise SolverUnavailable(
+                f"QP solver {name!r} is not installed (pip install qpsolvers[{name}])"
+            )
+        self.name = name
+        self._x: np.ndarray | None = None
+        self._osqp = None
+        self._osqp_key: tuple | None = None
+
+    def solve(self, problem: qpsolvers.Problem) -> QPResult:
+        t0 = time.perf_counter()
+        try:
+            if self.name == "osqp":
+                x = self._solve_osqp(problem)
+            else:
+                initvals = self._x if self._x is not None and self._x.size == problem.q.size else None
+                sol = qpsolvers.solve_problem(problem, solver=self.name, initvals=initvals)
+                x = sol.x if sol.found else None
+        except Exception as e:  # a solver's own error is a failed solve, not a crash
+            return QPResult(None, False, time.perf_counter() - t0, f"{type(e).__name__}: {e}")
+        dt = time.perf_counter() - t0
+        if x is None or not np.all(np.isfinite(x)):
+            self._x = None
+            return QPResult(None, False, dt, f"{self.name} found no solution")
+        self._x = x
+        return QPResult(x, True, dt)
+
+    def _solve_osqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
+        import osqp
+
+        N = pb.q.size
+        # constraints as l ≤ C x ≤ u: equalities, inequalities, bounds
+        C = np.vstack((pb.A, pb.G, np.eye(N)))
+        lo = np.concatenate((pb.b, np.full(pb.h.size, -np.inf), pb.lb))
+        hi = np.concatenate((pb.b, pb.h, pb.ub))
+        # fixed sparsity: the θ̇ columns are dense, slack columns as they are
+        key = (N, C.shape[0])
+        if self._osqp is None or self._osqp_key != key:
+            mask_C = C != 0.0
+            mask_C[: pb.A.shape[0] + pb.G.shape[0], :] |= _dense_columns(pb)
+            mask_C[pb.A.shape[0] + pb.G.shape[0] :, :] |= np.eye(N, dtype=bool)
+            self._mask_C = mask_C
+            self._mask_P = np.triu(np.ones((N, N), dtype=bool)) & ((pb.P != 0.0) | np.eye(N, dtype=bool))
+            P_pat = sp.csc_matrix(np.where(self._mask_P, 1.0, 0.0))
+            C_pat = sp.csc_matrix(np.where(mask_C, 1.0, 0.0))
+            self._P_idx = _csc_order(P_pat)
+            self._C_idx = _csc_order(C_pat)
+            solver = osqp.OSQP()
+            P_csc = sp.csc_matrix((np.triu(pb.P)[self._P_idx], P_pat.indices, P_pat.indptr), shape=(N, N))
+            C_csc = sp.csc_matrix((C[self._C_idx], C_pat.indices, C_pat.indptr), shape=C.shape)
+            solver.setup(
+                P_csc, pb.q, C_csc, lo, hi, verbose=False, warm_starting=True, polishing=True,
+                eps_abs=1e-6, eps_rel=1e-6, max_iter=4000,
+            )
+            self._osqp = solver
+            self._osqp_key = key
+        else:
+            self._osqp.update(
+                q=pb.q, l=lo, u=hi, Px=np.triu(pb.P)[self._P_idx], Ax=C[self._C_idx]
+            )
+            if self._x is not None:
+                self._osqp.warm_start(x=self._x)
+        res = self._osqp.solve()
+        status = str(res.info.status).lower()
+        if not status.startswith("solved"):
+            return None
+        return res.x
+
+
+def _dense_columns(pb: qpsolvers.Problem) -> np.ndarray:
+    """Mask marking every entry of the θ̇ columns (where the Jacobians live) as structural."""
+    rows = pb.A.shape[0] + pb.G.shape[0]
+    N = pb.q.size
+    n_slack = pb.A.shape[0] + pb.G.shape[0]
+    n = N - n_slack
+    m = np.zeros((rows, N), dtype=bool)
+    m[:, :n] = True
+    return m
+
+
+def _csc_order(pattern: sp.csc_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(row, col) index arrays listing a pattern's entries in CSC storage order."""
+    rows = pattern.indices
+    cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+    return rows, cols

@@ -1,0 +1,204 @@
+"""The truth: a DART world of two velocity-driven arms with rackets and free balls.
+
+Contacts between racket and ball, ball and ball, and ball and arm are all DART's. A ball's
+restitution coefficient is α_world and every other body's is 1, so DART's product gives
+α_world for racket–ball and arm–ball contacts. Quadratic air drag, when switched on, is
+applied here and only here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import dartpy as dart
+import numpy as np
+
+from .params import Params, ParamError
+from .robot import DartArm, load_arms
+
+MAX_BALLS = 5
+_PARK_Z = -50.0
+BALL_COLORS = (
+    (1.0, 0.55, 0.0),
+    (0.1, 0.6, 1.0),
+    (0.2, 0.8, 0.25),
+    (0.9, 0.2, 0.8),
+    (0.95, 0.85, 0.1),
+)
+
+
+@dataclass
+class Contact:
+    """A ball touching something during the last step."""
+
+    ball: int
+    arm: int | None
+    """index of the racket it touches, None for anything else"""
+    position: np.ndarray
+
+
+_DETECTORS = {
+    "fcl": dart.collision.FCLCollisionDetector,
+    "bullet": dart.collision.BulletCollisionDetector,
+    "dart": dart.collision.DARTCollisionDetector,
+    "ode": dart.collision.OdeCollisionDetector,
+}
+
+
+class World:
+    """DART world; see the module docstring."""
+
+    def __init__(self, params: Params, root: Path) -> None:
+        wp = params.world
+        self.dt = wp.dt_s
+        self.world = dart.simulation.World()
+        self.world.setTimeStep(wp.dt_s)
+        self.world.setGravity([0.0, 0.0, -9.81])
+        self.world.setCollisionDetector(_DETECTORS[wp.collision_detector]())
+        self.arms: list[DartArm] = load_arms(
+            self.world,
+            {"left": params.robot.left, "right": params.robot.right},
+            params.robot.racket,
+            root,
+        )
+        self.skeletons = []
+        for arm in self.arms:
+            if all(arm.skeleton is not s for s in self.skeletons):
+                self.skeletons.append(arm.skeleton)
+        self._commands = [np.zeros(s.getNumDofs()) for s in self.skeletons]
+        self._skel_of_arm = [
+            next(i for i, s in enumerate(self.skeletons) if s is arm.skeleton) for arm in self.arms
+        ]
+        for skel in self.skeletons:
+            for j in range(skel.getNumBodyNodes()):
+                for sn in skel.getBodyNode(j).getShapeNodes():
+                    if sn.hasCollisionAspect():
+                        dyn = sn.getDynamicsAspect() or sn.createDynamicsAspect()
+                        dyn.setRestitutionCoeff(1.0)
+        self.radius = wp.ball_radius_m
+        self.balls: list[dart.dynamics.Skeleton] = []
+        self._ball_bodies = []
+        self._ball_dyn = []
+        for i in range(MAX_BALLS):
+            skel = dart.dynamics.Skeleton(f"ball{i}")
+            _, body = skel.createFreeJointAndBodyNodePair()
+            body.setName(f"ball{i}")
+            m, r = wp.ball_mass_kg, wp.ball_radius_m
+            body.setMass(m)
+            inertia = 2.0 / 3.0 * m * r * r  # thin spherical shell
+            body.setMomentOfInertia(inertia, inertia, inertia)
+            sn = body.createShapeNode(dart.dynamics.SphereShape(r))
+            sn.setName(f"ball{i}")
+            sn.createVisualAspect().setColor(BALL_COLORS[i])
+            sn.createCollisionAspect()
+            self._ball_dyn.append(sn.createDynamicsAspect())
+            self.world.addSkeleton(skel)
+            self.balls.append(skel)
+            self._ball_bodies.append(body)
+        self.active = np.zeros(MAX_BALLS, dtype=bool)
+        self._frame_owner: dict[str, tuple[str, int]] = {}
+        for i in range(MAX_BALLS):
+            self._frame_owner[f"ball{i}"] = ("ball", i)
+        for a, arm in enumerate(self.arms):
+            self._frame_owner[arm.blade.getName()] = ("racket", a)
+        self._drag_k = 0.0
+        self.configure(params)
+        self.reset()
+
+    # -- configuration -------------------------------------------------------------------------
+
+    def configure(self, params: Params) -> None:
+        """Apply the live (non-reset) world parameters."""
+        wp = params.world
+        for dyn in self._ball_dyn:
+            dyn.setRestitutionCoeff(wp.alpha)
+            dyn.setFrictionCoeff(wp.friction)
+        area = math.pi * wp.ball_radius_m**2
+        self._drag_k = 0.5 * wp.air_density * wp.drag_coefficient * area
+        self.drop_height = wp.drop_height_m
+        self.box_min = np.array(wp.workspace_min)
+        self.box_max = np.array(wp.workspace_max)
+
+    def reset(self) -> None:
+        self.world.setTime(0.0)
+        for arm in self.arms:
+            arm.set_positions(arm.home)
+        for c in self._commands:
+            c[:] = 0.0
+        for i in range(MAX_BALLS):
+            self.park_ball(i)
+
+    # -- balls ---------------------------------------------------------------------------------
+
+    def place_ball(self, i: int, p: np.ndarray, v: np.ndarray) -> None:
+        """Put ball ``i`` in play at ``p`` [m] with velocity ``v`` [m/s] (a launcher's throw)."""
+        skel = self.balls[i]
+        skel.setPositions(np.r_[0.0, 0.0, 0.0, p])
+        skel.setVelocities(np.r_[0.0, 0.0, 0.0, v])
+        self._ball_bodies[i].setGravityMode(True)
+        self.active[i] = True
+
+    def park_ball(self, i: int) -> None:
+        """Take ball ``i`` out of play (far below the world, without gravity)."""
+        skel = self.balls[i]
+        skel.setPositions(np.r_[0.0, 0.0, 0.0, 10.0 * i, 0.0, _PARK_Z])
+        skel.setVelocities(np.zeros(6))
+        self._ball_bodies[i].setGravityMode(False)
+        self.active[i] = False
+
+    def ball_position(self, i: int) -> np.ndarray:
+        return self.balls[i].getPositions()[3:]
+
+    def ball_velocity(self, i: int) -> np.ndarray:
+        return self.balls[i].getVelocities()[3:]
+
+    def out_of_play(self, i: int) -> bool:
+        """Whether active ball ``i`` has fallen below the rackets or left the workspace."""
+        p = self.ball_position(i)
+        return bool(p[2] < self.drop_height or (p < self.box_min).any() or (p > self.box_max).any())
+
+    # -- stepping ------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return self.world.getTime()
+
+    def command(self, arm: int, dq: np.ndarray) -> None:
+        """Joint velocity command [rad/s] for one arm (its VELOCITY actuators track it)."""
+        self._commands[self._skel_of_arm[arm]][self.arms[arm].dofs] = dq
+
+    def step(self) -> list[Contact]:
+        """Advance one time step; returns the balls' contacts during it."""
+        for skel, cmd in zip(self.skeletons, self._commands, strict=True):
+            skel.setCommands(cmd)
+        if self._drag_k > 0.0:
+            for i in np.flatnonzero(self.active):
+                v = self.ball_velocity(i)
+                self._ball_bodies[i].setExtForce(-self._drag_k * np.linalg.norm(v) * v)
+        self.world.step()
+        result = self.world.getLastCollisionResult()
+        n = result.getNumContacts()
+        if n == 0:
+            return []
+        contacts = []
+        for k in range(n):
+            c = result.getContact(k)
+            a = self._frame_owner.get(c.collisionObject1.getShapeFrame().getName())
+            b = self._frame_owner.get(c.collisionObject2.getShapeFrame().getName())
+            for x, y in ((a, b), (b, a)):
+                if x is not None and x[0] == "ball":
+                    arm = y[1] if (y is not None and y[0] == "racket") else None
+                    contacts.append(Contact(x[1], arm, np.array(c.point)))
+        return contacts
+
+
+def check_params(params: Params, root: Path) -> None:
+    """Load the robot once to check a tree's reset-time parameters (raises ParamError)."""
+    try:
+        World(params, root)
+    except ParamError:
+        raise
+    except Exception as e:  # DART's own errors
+        raise ParamError("robot", f"could not build the world: {e}") from e
