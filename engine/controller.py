@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kinematics import ArmState, manipulability
+from .kinematics import ArmState
 from .params import ControllerParams
 from .planner import Reference
 from .solver import QPSolver
@@ -91,20 +91,14 @@ class ArmController:
         else:
             res = self.solver.solve(problem)
             res_found, seconds, message, x = res.found, res.seconds, res.message, res.x
-        err = float(np.linalg.norm(state.p_racket - ref.p))
+        e = state.p_racket - ref.p
+        err = float(np.sqrt(e @ e))
+        m = self.builder.manipulability
         if not res_found or x is None:
             self.failures += 1
             self.last_failure = message
-            info = ControlInfo(False, seconds, message, 0.0, 0.0, manipulability(state.J), err)
-            return np.zeros(self.n), info
+            return np.zeros(self.n), ControlInfo(False, seconds, message, 0.0, 0.0, m, err)
         dq = np.clip(x[lay.dq], -state.dq_max, state.dq_max)
-        info = ControlInfo(
-            True,
-            seconds,
-            "",
-            float(np.linalg.norm(x[lay.nu1])),
-            float(np.linalg.norm(x[lay.nu2])),
-            manipulability(state.J),
-            err,
-        )
+        nu1, nu2 = x[lay.nu1], x[lay.nu2]
+        info = ControlInfo(True, seconds, "", float(np.sqrt(nu1 @ nu1)), float(np.sqrt(nu2 @ nu2)), m, err)
         return dq, info

@@ -111,15 +111,56 @@ def manipulability(J: np.ndarray) -> float:
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of two (n, 3) arrays."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+_I1 = np.array([1, 2, 0])
+_I2 = np.array([2, 0, 1])
+
+
+def manipulability_and_gradient(J: np.ndarray) -> tuple[float, np.ndarray]:
+    """m = √det(JJᵀ) and ∂m/∂θ for a chain of revolute joints.
+
+    ∂m/∂θ_k = m · tr((JJᵀ)⁻¹ J ∂Jᵀ/∂θ_k) = m · Σ_i X_i · ∂J_i/∂θ_k with X = (JJᵀ)⁻¹J. Putting
+    :func:`jacobian_derivatives` into the sum and using a·(b×c) = b·(c×a), the terms with
+    i ≥ k are z_k · (v_i × X_i^v + z_i × X_i^ω) and those with i < k are
+    v_k · (X_i^v × z_i): a suffix and a prefix sum, O(n) instead of O(n²) work.
+    """
+    JJt = J @ J.T
+    det = np.linalg.det(JJt)
+    if det <= 1e-24:
+        return 0.0, np.zeros(J.shape[1])
+    m = float(np.sqrt(det))
+    X = np.linalg.solve(JJt, J)
+    # one batched cross product of the pairs (v_i, X_i^v), (z_i, X_i^ω), (X_i^v, z_i)
+    a = np.stack((J[:3], J[3:], X[:3]), axis=1)  # (3 coords, 3 pairs, n)
+    b = np.stack((X[:3], X[3:], J[3:]), axis=1)
+    r = a[_I1] * b[_I2] - a[_I2] * b[_I1]  # (3, 3, n)
+    c = r[:, 0] + r[:, 1]  # (3, n)
+    d = r[:, 2]
+    suffix = np.cumsum(c[:, ::-1], axis=1)[:, ::-1]  # Σ_{i ≥ k} c_i
+    prefix = np.cumsum(d, axis=1) - d  # Σ_{i < k} d_i
+    grad = (J[3:] * suffix).sum(axis=0) + (J[:3] * prefix).sum(axis=0)
+    return m, m * grad
+
+
 def manipulability_gradient(J: np.ndarray) -> np.ndarray:
-    """∂/∂θ of √det(JJᵀ): m · tr((JJᵀ)⁻¹ J ∂Jᵀ/∂θ_k) for each k."""
+    """∂/∂θ of √det(JJᵀ)."""
+    return manipulability_and_gradient(J)[1]
+
+
+def manipulability_gradient_reference(J: np.ndarray) -> np.ndarray:
+    """The same gradient from the full tensor ∂J/∂θ (slow; for tests)."""
     JJt = J @ J.T
     m = np.sqrt(max(np.linalg.det(JJt), 0.0))
-    if m < 1e-12:
-        return np.zeros(J.shape[1])
     H = jacobian_derivatives(J)  # (n, 6, n)
-    X = np.linalg.solve(JJt, J)  # (JJᵀ)⁻¹ J, 6×n
-    # tr((JJᵀ)⁻¹ J H_kᵀ) = sum(X * H_k)
+    X = np.linalg.solve(JJt, J)
     return m * np.einsum("ij,kij->k", X, H)
 
 

@@ -422,8 +422,24 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
-def to_json(params: Params) -> str:
-    return json.dumps(to_dict(params), indent=2, ensure_ascii=False) + "\n"
+def _format(obj: Any, indent: int) -> str:
+    pad = "  " * indent
+    if isinstance(obj, dict):
+        if not obj:
+            return "{}"
+        items = [f'{pad}  {json.dumps(k)}: {_format(v, indent + 1)}' for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(obj, list):
+        if all(not isinstance(x, (dict, list)) for x in obj):
+            return json.dumps(obj)  # a vector stays on one line
+        items = [f"{pad}  {_format(v, indent + 1)}" for v in obj]
+        return "[\n" + ",\n".join(items) + f"\n{pad}]"
+    return json.dumps(obj, ensure_ascii=False)
+
+
+def to_json(params: Any) -> str:
+    """The tree as JSON text (vectors on one line)."""
+    return _format(to_dict(params), 0) + "\n"
 
 
 def _check_number(key: str, value: Any, meta: Meta, integer: bool) -> float | int:
@@ -628,6 +644,11 @@ def field_meta(key: str) -> Meta:
     return meta
 
 
-def changed_keys(old: Any, new: Any, path: str = "") -> list[str]:
-    """Dotted keys (down to leaves) whose values differ."""
-    return [a.key for a, b in zip(leaves(old), leaves(new), strict=False) if a.value != b.value]
+def changed_keys(old: Any, new: Any) -> list[str]:
+    """Dotted keys (down to leaves) whose values differ, or that exist in only one tree."""
+    a = {leaf.key: leaf.value for leaf in leaves(old)}
+    b = {leaf.key: leaf.value for leaf in leaves(new)}
+    return sorted(k for k in a.keys() | b.keys() if a.get(k, _MISSING) != b.get(k, _MISSING))
+
+
+_MISSING = object()

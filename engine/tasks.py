@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import qpsolvers
 
-from .kinematics import ArmState, manipulability_gradient, normal_error
+from .kinematics import ArmState, manipulability_and_gradient, normal_error
 from .planner import Reference
 
 
@@ -117,24 +117,24 @@ class Separation(Limit):
 
     def __init__(self, min_gap: float, blade_radius: float, wrist_radius: float = 0.06) -> None:
         self.min_gap = min_gap
-        self.radii = (blade_radius, wrist_radius)
+        radii = np.array((blade_radius, wrist_radius))
+        self._radii_sum = radii[:, None] + radii[None, :]
+        self._value = np.zeros(1)
+        self._bound = np.array([min_gap])
 
     def rows(self, state: ArmState, other: ArmState | None) -> LimitRows:
         if other is None:
             return LimitRows(np.zeros((1, state.q.size)), np.array([1e3]), np.array([0.0]))
-        mine = (state.p_racket, state.p_wrist)
-        theirs = (other.p_racket, other.p_wrist)
-        best = None
-        for i, p in enumerate(mine):
-            for j, o in enumerate(theirs):
-                d = p - o
-                dist = float(np.linalg.norm(d)) - self.radii[i] - self.radii[j]
-                if best is None or dist < best[0]:
-                    best = (dist, p, d)
-        dist, p, d = best
-        u = d / max(np.linalg.norm(d), 1e-9)
-        jac = (u @ state.point_jacobian(p))[None, :]
-        return LimitRows(jac, np.array([dist]), np.array([self.min_gap]))
+        mine = np.array((state.p_racket, state.p_wrist))
+        theirs = np.array((other.p_racket, other.p_wrist))
+        d = mine[:, None, :] - theirs[None, :, :]  # (2, 2, 3)
+        centre = np.sqrt((d * d).sum(axis=2))
+        gaps = centre - self._radii_sum
+        i, j = divmod(int(np.argmin(gaps)), 2)
+        u = d[i, j] / max(centre[i, j], 1e-9)
+        jac = (u @ state.point_jacobian(mine[i]))[None, :]
+        self._value[0] = gaps[i, j]
+        return LimitRows(jac, self._value, self._bound)
 
 
 class Workspace(Limit):
@@ -213,6 +213,8 @@ class QPBuilder:
         P[lay.nu2, lay.nu2] = 2.0 * weights.w2 * np.eye(n_ineq)
         self.P = P
         self.q = np.zeros(N)
+        self.manipulability = 0.0
+        """√det(JJᵀ) of the last build"""
         self.A = np.zeros((n_eq, N))
         self.A[:, lay.nu1] = np.eye(n_eq)
         self.b = np.zeros(n_eq)
@@ -232,9 +234,9 @@ class QPBuilder:
         w = self.weights
         lay = self.layout
         n = lay.n
-        if w.manipulability > 0.0:
-            # η₃ = −√det(JJᵀ): minimising ∂η₃/∂θᵀθ̇ moves towards higher manipulability
-            self.q[:n] = -w.manipulability * manipulability_gradient(state.J)
+        # η₃ = −√det(JJᵀ): minimising ∂η₃/∂θᵀθ̇ moves towards higher manipulability
+        self.manipulability, grad = manipulability_and_gradient(state.J)
+        self.q[:n] = -w.manipulability * grad
         row = 0
         for task in self.tasks:
             r = task.rows(state, ref)

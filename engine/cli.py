@@ -1,0 +1,161 @@
+"""``juggle``: the command line.
+
+    juggle run [--preset NAME|PATH] [--balls N] [--duration S] [--seed K] [--noise SIGMA_M]
+               [--set dotted.key=value ...] [--json]
+    juggle serve [--preset NAME|PATH] [--host 127.0.0.1] [--port 8080]
+    juggle presets list | show NAME | validate PATH
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from . import presets
+from .params import Params, ParamError, parse_assignment, to_json, with_value
+
+
+def _tree(args: argparse.Namespace) -> Params:
+    params = presets.load(args.preset)
+    overrides = []
+    if getattr(args, "balls", None) is not None:
+        overrides.append(("balls.count", args.balls))
+    if getattr(args, "noise", None) is not None:
+        overrides.append(("vision.noise_m", args.noise))
+    for text in getattr(args, "set", None) or []:
+        overrides.append(parse_assignment(text))
+    for key, value in overrides:
+        params = with_value(params, key, value)
+    return params
+
+
+class Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, sim, duration: float, enabled: bool = True) -> None:
+        self.sim = sim
+        self.duration = duration
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+        self._last_pct = -1
+
+    def __call__(self, fraction: float) -> None:
+        if not self.enabled:
+            return
+        pct = int(fraction * 100)
+        if not self.tty and pct // 10 == self._last_pct // 10 and fraction < 1.0:
+            return  # a log file gets a line per 10 %
+        if pct == self._last_pct and fraction < 1.0:
+            return
+        self._last_pct = pct
+        m = self.sim.metrics
+        wall = time.perf_counter() - self.t0
+        rtf = self.sim.time / wall if wall > 0 else 0.0
+        width = 30
+        filled = int(width * fraction)
+        line = (
+            f"[{'#' * filled}{'.' * (width - filled)}] {pct:3d}% "
+            f"t={self.sim.time:6.1f}/{self.duration:g} s  hits {len(m.hits)}  drops {len(m.drops)}"
+            f"  {rtf:4.1f}x real time"
+        )
+        end = "\n" if fraction >= 1.0 or not self.tty else ""
+        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .simulation import Simulation
+
+    params = _tree(args)
+    sim = Simulation(params, seed=args.seed)
+    progress = Progress(sim, args.duration, enabled=not args.quiet)
+    sim.run(args.duration, progress=progress)
+    summary = sim.summary()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key, value in summary.items():
+            print(f"{key:24s} {value}")
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from webapp.app import serve
+
+    params = _tree(args)
+    return serve(params, host=args.host, port=args.port, seed=args.seed, preset=args.preset)
+
+
+def cmd_presets(args: argparse.Namespace) -> int:
+    if args.action == "list":
+        for name in presets.list_presets():
+            print(name)
+        return 0
+    if args.action == "show":
+        if not args.target:
+            raise ParamError("", "presets show needs a preset NAME")
+        print(to_json(presets.load(args.target)), end="")
+        return 0
+    if args.action == "validate":
+        if not args.target:
+            raise ParamError("", "presets validate needs a PATH")
+        from .world import check_params
+        from .simulation import PROJECT_ROOT
+
+        params = presets.load(args.target)
+        check_params(params, PROJECT_ROOT)
+        print(f"{args.target}: valid")
+        return 0
+    raise ParamError("", f"unknown action {args.action!r}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="juggle", description="Dual-arm ping-pong ball juggler (DART + QP control)."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="simulate headless and print the metrics")
+    run.add_argument("--preset", default=presets.DEFAULT_PRESET, help="preset NAME or PATH")
+    run.add_argument("--balls", type=int, help="number of balls (balls.count)")
+    run.add_argument("--duration", type=float, default=60.0, help="simulated seconds")
+    run.add_argument("--seed", type=int, default=0, help="random seed (vision noise)")
+    run.add_argument("--noise", type=float, help="vision noise σ [m] (vision.noise_m)")
+    run.add_argument(
+        "--set", action="append", metavar="dotted.key=value", help="set any parameter"
+    )
+    run.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    serve = sub.add_parser("serve", help="start the dashboard")
+    serve.add_argument("--preset", default=presets.DEFAULT_PRESET, help="preset NAME or PATH")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8080)
+    serve.add_argument("--seed", type=int, default=0)
+    serve.add_argument("--set", action="append", metavar="dotted.key=value")
+    serve.set_defaults(func=cmd_serve)
+
+    pre = sub.add_parser("presets", help="list, show or validate presets")
+    pre.add_argument("action", choices=("list", "show", "validate"))
+    pre.add_argument("target", nargs="?", help="preset NAME (show) or PATH (validate)")
+    pre.set_defaults(func=cmd_presets)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ParamError as e:
+        print(f"juggle: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

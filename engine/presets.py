@@ -1,0 +1,82 @@
+"""Presets: JSON files of the parameter tree in ``presets/``.
+
+A preset may leave keys out (they take their defaults); one saved from the dashboard or with
+``juggle presets show`` holds the full tree. Saving is atomic (temporary file, then rename)
+and refuses to overwrite unless asked to.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+from .params import Params, ParamError, loads, to_json
+from .simulation import PROJECT_ROOT
+
+PRESET_DIR = PROJECT_ROOT / "presets"
+DEFAULT_PRESET = "three_ball_cascade"
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
+
+
+class PresetError(ParamError):
+    pass
+
+
+def list_presets(directory: Path = PRESET_DIR) -> list[str]:
+    return sorted(p.stem for p in directory.glob("*.json"))
+
+
+def resolve(name_or_path: str, directory: Path = PRESET_DIR) -> Path:
+    """A preset name (``one_ball``) or a path to a JSON file."""
+    p = Path(name_or_path)
+    if p.suffix == ".json" or os.sep in name_or_path or p.is_file():
+        if not p.is_file():
+            raise PresetError("", f"no preset file {name_or_path!r}")
+        return p
+    candidate = directory / f"{name_or_path}.json"
+    if not candidate.is_file():
+        known = ", ".join(list_presets(directory)) or "none"
+        raise PresetError("", f"no preset named {name_or_path!r} (known: {known})")
+    return candidate
+
+
+def load(name_or_path: str, directory: Path = PRESET_DIR) -> Params:
+    path = resolve(name_or_path, directory)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise PresetError("", f"cannot read {path}: {e}") from None
+    return loads(text, source=str(path))
+
+
+def check_name(name: str) -> None:
+    if not NAME_PATTERN.match(name):
+        raise PresetError(
+            "",
+            f"preset name {name!r} is not allowed: use letters, digits, '_' and '-', "
+            "starting with a letter or digit, at most 64 characters",
+        )
+
+
+def save(
+    params: Params, name: str, *, overwrite: bool = False, directory: Path = PRESET_DIR
+) -> Path:
+    """Write ``params`` to ``directory/NAME.json`` atomically."""
+    check_name(name)
+    directory.mkdir(parents=True, exist_ok=True)
+    target = directory / f"{name}.json"
+    if target.exists() and not overwrite:
+        raise FileExistsError(f"preset {name!r} exists; confirm to overwrite it")
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(to_json(params))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
