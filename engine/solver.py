@@ -98,7 +98,7 @@ class QPSolver:
             )
             if self._x is not None:
                 self._osqp.warm_start(x=self._x)
-        res = self._osqp.solve()
+        res = self._osqp.solve(raise_error=False)
         status = str(res.info.status).lower()
         if not status.startswith("solved"):
             return None

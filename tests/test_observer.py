@@ -1,0 +1,134 @@
+"""The observer: filtered estimates from noisy, late, unlabelled detections."""
+
+import numpy as np
+import pytest
+
+from engine.flight import propagate
+from engine.observer import Observer
+from engine.params import ObserverParams, Params, VisionParams, with_value
+from engine.simulation import Simulation
+from engine.vision import Camera
+
+DT = 0.001
+
+
+def make_observer(params: ObserverParams | None = None) -> Observer:
+    return Observer(
+        params or ObserverParams(),
+        alpha=0.85,
+        ball_radius=0.02,
+        blade_radius=0.075,
+        blade_half_thickness=0.003,
+    )
+
+
+def fly(balls, seconds, vision: VisionParams, observer: Observer, seed=0):
+    """Free flight of balls (p0, v0); camera → observer. Yields (t, truth, detections)."""
+    cam = Camera(vision, np.random.default_rng(seed))
+    frames_seen = []
+    for k in range(int(seconds / DT)):
+        t = k * DT
+        truth = np.array([propagate(p, v, t)[0] for p, v in balls])
+        if cam.due(t):
+            cam.capture(t, truth)
+        for fr in cam.deliver(t):
+            observer.on_frame(fr.t_capture, fr.points)
+            frames_seen.append(fr)
+            yield t, fr
+    return frames_seen
+
+
+def test_filter_estimate_beats_the_raw_detections():
+    p0, v0 = np.array([0.5, 0.3, 0.5]), np.array([0.1, -0.8, 3.0])
+    vision = VisionParams()
+    obs = make_observer()
+    est_err, det_err, vel_err = [], [], []
+    for t, fr in fly([(p0, v0)], 0.5, vision, obs):
+        true_p, true_v = propagate(p0, v0, fr.t_capture)
+        if fr.t_capture < 0.1 or len(fr.points) == 0:
+            continue
+        (est,) = obs.estimates(fr.t_capture)
+        est_err.append(np.linalg.norm(est.p - true_p))
+        det_err.append(np.linalg.norm(fr.points[0] - true_p))
+        vel_err.append(np.linalg.norm(est.v - true_v))
+    rms = lambda a: float(np.sqrt(np.mean(np.square(a))))  # noqa: E731
+    assert len(est_err) > 50
+    assert rms(est_err) < 0.6 * rms(det_err), (rms(est_err), rms(det_err))
+    assert rms(vel_err) < 0.1  # m/s, from position detections only
+
+
+def test_estimate_is_extrapolated_to_now_despite_latency():
+    p0, v0 = np.array([0.5, 0.3, 0.5]), np.array([0.0, -0.8, 3.0])
+    vision = VisionParams(latency_s=0.03)
+    obs = make_observer()
+    errs, stale = [], []
+    for t, fr in fly([(p0, v0)], 0.4, vision, obs):
+        if t < 0.15:
+            continue
+        (est,) = obs.estimates(t)  # the present, 30 ms after the newest detection
+        truth = propagate(p0, v0, t)[0]
+        errs.append(np.linalg.norm(est.p - truth))
+        stale.append(np.linalg.norm(fr.points[0] - truth))
+    assert max(errs) < 0.01
+    assert np.mean(errs) < 0.2 * np.mean(stale)
+
+
+def test_unlabelled_detections_of_three_balls_give_three_consistent_tracks():
+    balls = [
+        (np.array([0.45, 0.25, 0.45]), np.array([0.0, -0.8, 2.9])),
+        (np.array([0.55, -0.25, 0.70]), np.array([0.0, 0.8, 1.0])),
+        (np.array([0.65, 0.20, 0.90]), np.array([0.0, -0.7, 0.0])),
+    ]
+    vision = VisionParams(dropout=0.1)
+    obs = make_observer()
+    owner: dict[int, int] = {}
+    for _t, fr in fly(balls, 0.4, vision, obs, seed=5):
+        ests = obs.estimates(fr.t_capture)
+        for e in ests:
+            truth = [np.linalg.norm(e.p - propagate(p, v, fr.t_capture)[0]) for p, v in balls]
+            nearest = int(np.argmin(truth))
+            assert truth[nearest] < 0.01
+            assert owner.setdefault(e.track, nearest) == nearest  # a track never swaps balls
+    assert len(obs.estimates(0.4)) == 3
+    assert sorted(owner.values()) == [0, 1, 2]
+
+
+def post_impact_error(impact_mode: str, seconds=12.0, seed=4):
+    """Mean velocity error of the estimate in the 60 ms after each racket hit (juggling one
+    ball in the full simulation, default noise and latency)."""
+    params = with_value(Params(), "observer.impact", impact_mode)
+    sim = Simulation(params, seed=seed)
+    errors = []
+    last_hits = 0
+    t_hit = None
+    while sim.time < seconds:
+        sim.step()
+        if len(sim.metrics.hits) > last_hits:
+            last_hits = len(sim.metrics.hits)
+            t_hit = sim.time
+        if t_hit is not None and sim.time - t_hit < 0.06 and sim.world.active[0]:
+            ests = sim.observer.estimates(sim.time)
+            v_true = sim.world.ball_velocity(0)
+            if ests:
+                errors.append(min(np.linalg.norm(e.v - v_true) for e in ests))
+            else:
+                errors.append(np.linalg.norm(v_true))  # no estimate at all: as bad as it gets
+    return float(np.mean(errors)), sim
+
+
+def test_modelled_impacts_track_better_than_reinitialising():
+    model, sim_model = post_impact_error("model")
+    reinit, _ = post_impact_error("reinit")
+    assert sim_model.observer.impacts_modelled > 10
+    print(f"velocity error after an impact: model {model:.3f} m/s, reinit {reinit:.3f} m/s")
+    assert model < 0.5 * reinit
+
+
+@pytest.mark.parametrize("dropout", [0.3])
+def test_tracks_survive_dropouts(dropout):
+    p0, v0 = np.array([0.5, 0.3, 0.5]), np.array([0.1, -0.8, 3.0])
+    obs = make_observer()
+    ids = set()
+    for _t, fr in fly([(p0, v0)], 0.5, VisionParams(dropout=dropout), obs, seed=1):
+        ids |= {e.track for e in obs.estimates(fr.t_capture, confirmed_only=False)}
+    assert len(ids) == 1

@@ -1,0 +1,227 @@
+"""The per-arm QP of §III-B: its form, its limits, its slacks and its solvers."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import qpsolvers
+
+from engine.controller import ArmController
+from engine.params import ControllerParams, Params
+from engine.planner import Reference
+from engine.solver import QPSolver, SolverUnavailable
+from engine.tasks import JointLimits, NormalTask, PositionTask, Separation, Weights, Workspace, build_qp
+from engine.world import World
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture()
+def world():
+    return World(Params(), ROOT)
+
+
+def reference_at(state, offset=(0.0, 0.0, 0.0), normal=None):
+    n = state.normal if normal is None else np.asarray(normal, float) / np.linalg.norm(normal)
+    return Reference(state.p_racket + np.asarray(offset), np.zeros(3), n, np.zeros(3))
+
+
+def parts(cp: ControllerParams, n=7, blade=0.075):
+    tasks = [PositionTask(cp.k1), NormalTask(cp.k1_orientation)]
+    limits = [
+        JointLimits(n, cp.joint_margin_rad),
+        Separation(cp.separation_m, blade),
+        Workspace(cp.racket_z_min_m),
+    ]
+    weights = Weights(
+        np.array(cp.joint_weights), cp.w1, cp.w2, cp.manipulability_weight, cp.k2, cp.velocity_scale
+    )
+    return tasks, limits, weights
+
+
+def test_qp_has_the_reports_form(world):
+    cp = ControllerParams()
+    s = world.arms[0].read_state()
+    other = world.arms[1].read_state()
+    ref = reference_at(s, (0.05, 0.0, 0.02))
+    tasks, limits, weights = parts(cp)
+    pb, lay = build_qp(tasks, limits, s, ref, weights, other)
+    assert (lay.n, lay.n_eq, lay.n_ineq) == (7, 5, 16)
+    assert pb.P.shape == (28, 28) and np.allclose(pb.P, np.diag(np.diag(pb.P)))
+    np.testing.assert_allclose(np.diag(pb.P)[lay.dq], 2 * np.array(cp.joint_weights))
+    np.testing.assert_allclose(np.diag(pb.P)[lay.nu1], 2 * cp.w1)
+    np.testing.assert_allclose(np.diag(pb.P)[lay.nu2], 2 * cp.w2)
+    # linear term: the manipulability gradient (η₃ = −√det JJᵀ), nothing on the slacks
+    assert np.linalg.norm(pb.q[lay.dq]) > 0 and np.all(pb.q[lay.n :] == 0)
+    # equality rows: [∂η₁/∂θ, I, 0]; right-hand side −k₁ e (+ feed-forward, zero here)
+    np.testing.assert_allclose(pb.A[:, lay.nu1], np.eye(5))
+    np.testing.assert_allclose(pb.A[:3, lay.dq], s.J[:3])
+    np.testing.assert_allclose(pb.b[:3], -cp.k1 * (s.p_racket - ref.p))
+    assert np.all(pb.A[:, lay.nu2] == 0)
+    # inequality rows: −∂η₂/∂θ θ̇ − ν₂ ≤ k₂(η₂ − b₂)
+    np.testing.assert_allclose(pb.G[:, lay.nu2], -np.eye(16))
+    np.testing.assert_allclose(pb.G[:7, lay.dq], -np.eye(7))
+    np.testing.assert_allclose(pb.h[:7], cp.k2 * (s.q - s.q_min - cp.joint_margin_rad))
+    # joint velocity limits are hard bounds; ν₂ ≥ 0
+    np.testing.assert_allclose(pb.ub[lay.dq], s.dq_max)
+    np.testing.assert_allclose(pb.lb[lay.dq], -s.dq_max)
+    assert np.all(pb.lb[lay.nu2] == 0)
+
+
+def test_build_qp_is_pure(world):
+    s = world.arms[0].read_state()
+    ref = reference_at(s, (0.03, 0.01, 0.0))
+    tasks, limits, weights = parts(ControllerParams())
+    a, _ = build_qp(tasks, limits, s, ref, weights)
+    b, _ = build_qp(tasks, limits, s, ref, weights)
+    for name in ("P", "q", "G", "h", "A", "b", "lb", "ub"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_feasible_task_needs_no_slack(world):
+    s = world.arms[0].read_state()
+    ref = reference_at(s, (0.01, 0.0, 0.0))
+    tasks, limits, weights = parts(ControllerParams())
+    pb, lay = build_qp(tasks, limits, s, ref, weights, world.arms[1].read_state())
+    x = qpsolvers.solve_problem(pb, solver="daqp").x
+    target = pb.b[:3]
+    achieved = s.J[:3] @ x[lay.dq]
+    assert np.linalg.norm(x[lay.nu1]) < 1e-3 * np.linalg.norm(target)
+    assert np.linalg.norm(achieved - target) < 2e-3 * np.linalg.norm(target)
+    assert np.all(np.abs(x[lay.nu2]) < 1e-9)  # no limit is active: ν₂ = 0
+
+
+def test_slack_absorbs_an_infeasible_task(world):
+    s = world.arms[0].read_state()
+    ref = reference_at(s, (3.0, 0.0, 0.0))  # far out of reach and too fast
+    tasks, limits, weights = parts(ControllerParams())
+    pb, lay = build_qp(tasks, limits, s, ref, weights)
+    x = qpsolvers.solve_problem(pb, solver="daqp").x
+    dq = x[lay.dq]
+    assert np.linalg.norm(x[lay.nu1]) > 1.0  # the slack takes what the joints cannot
+    assert np.all(np.abs(dq) <= s.dq_max + 1e-9)
+    assert np.max(np.abs(dq) / s.dq_max) > 0.99  # at least one joint at its velocity limit
+    # the equality holds exactly with the slack: J θ̇ + ν = target
+    np.testing.assert_allclose(pb.A @ x, pb.b, atol=1e-6)
+
+
+def test_inequality_wins_over_the_equality_task(world):
+    """A workspace bound above the wanted position: the heavy w₂ keeps ν₂ ≈ 0 and the
+    position task gives way through ν₁."""
+    s = world.arms[0].read_state()
+    cp = replace(ControllerParams(), racket_z_min_m=float(s.p_racket[2] + 0.02))
+    tasks, limits, weights = parts(cp)
+    ref = reference_at(s, (0.0, 0.0, -0.05))
+    pb, lay = build_qp(tasks, limits, s, ref, weights)
+    x = qpsolvers.solve_problem(pb, solver="daqp").x
+    vz = s.J[2] @ x[lay.dq]
+    bound = -cp.k2 * (s.p_racket[2] - cp.racket_z_min_m)  # the slowest rise the bound allows
+    demanded = pb.b[2]  # what the position task asks for (downwards)
+    conflict = bound - demanded
+    # the two slacks share the conflict in inverse proportion to their weights
+    nu2 = x[lay.nu2][-1]
+    expected = conflict * cp.w1 / (cp.w1 + cp.w2)
+    assert nu2 == pytest.approx(expected, rel=0.2)
+    assert vz == pytest.approx(bound - nu2, abs=1e-6)
+    assert x[lay.nu1][2] == pytest.approx(demanded - vz, abs=1e-6)  # ν₁ = b − J θ̇
+    assert np.all(x[lay.nu2][:-1] < 1e-9)  # the other limits are not involved
+
+
+def run_closed_loop(world, arm_i, ref_fn, params: ControllerParams, seconds: float):
+    arm = world.arms[arm_i]
+    ctrl = ArmController(params, 7, blade_radius=0.075)
+    qs, dqs, errors, infos = [], [], [], []
+    for k in range(int(seconds / world.dt)):
+        s = arm.read_state()
+        ref = ref_fn(k * world.dt, s)
+        dq, info = ctrl.step(s, ref, world.arms[1 - arm_i].read_state())
+        world.command(arm_i, dq)
+        world.step()
+        qs.append(arm.read_state().q)
+        dqs.append(dq)
+        errors.append(info.position_error)
+        infos.append(info)
+    return np.array(qs), np.array(dqs), np.array(errors), infos, ctrl
+
+
+def test_qp_keeps_joints_inside_position_and_velocity_limits(world):
+    """Ask for poses far beyond the workspace in several directions: every joint stays inside
+    its position limits and every command inside its velocity limit."""
+    arm = world.arms[0]
+    home = arm.read_state()
+    cp = replace(ControllerParams(), racket_z_min_m=-5.0, separation_m=0.0)
+    cases = [
+        ([1.5, 0.5, 0.8], [0, -1, 0]),
+        ([-0.5, 1.5, -0.5], [0, 0, -1]),
+        ([0.3, 0.0, -1.5], [0, 0, -1]),
+        ([-0.6, 0.6, 1.0], [1, 0, 0]),
+    ]
+    for offset, normal in cases:
+        world.reset()
+
+        def ref(t, s, d=np.array(offset, float), n=np.array(normal, float)):
+            return Reference(home.p_racket + d, np.zeros(3), n, np.zeros(3))
+
+        qs, dqs, _, infos, ctrl = run_closed_loop(world, 0, ref, cp, 2.0)
+        assert ctrl.failures == 0
+        assert np.all(qs >= arm.q_min), f"below a lower limit towards {offset}"
+        assert np.all(qs <= arm.q_max), f"above an upper limit towards {offset}"
+        assert np.all(np.abs(dqs) <= arm.dq_max + 1e-9)
+        margin = np.minimum(qs - arm.q_min, arm.q_max - qs).min()
+        # a limit was reached (the test means something) and its margin b₂ kept, up to the
+        # small creep the weighted slack allows
+        assert cp.joint_margin_rad - 0.01 < margin < cp.joint_margin_rad + 0.02
+
+
+def test_racket_reaches_a_target_pose(world):
+    arm = world.arms[0]
+    start = arm.read_state()
+    goal_p = start.p_racket + np.array([0.08, -0.05, 0.06])
+    goal_n = np.array([0.2, -0.1, 1.0])
+    goal_n /= np.linalg.norm(goal_n)
+    cp = ControllerParams()
+    _, _, errors, _, ctrl = run_closed_loop(
+        world, 0, lambda t, s: Reference(goal_p, np.zeros(3), goal_n, np.zeros(3)), cp, 1.0
+    )
+    s = arm.read_state()
+    assert np.linalg.norm(s.p_racket - goal_p) < 1e-3
+    assert np.degrees(np.arccos(np.clip(s.normal @ goal_n, -1, 1))) < 0.5
+    # the error falls at every step until it is negligible
+    decreasing = errors[1:] <= errors[:-1] + 1e-9
+    assert decreasing[errors[:-1] > 1e-4].all()
+    assert ctrl.failures == 0
+
+
+@pytest.mark.parametrize("name", ["osqp", "quadprog", "proxqp"])
+def test_solvers_agree_with_daqp(world, name):
+    if name not in qpsolvers.available_solvers:
+        pytest.skip(f"{name} is not installed")
+    s = world.arms[0].read_state()
+    tasks, limits, weights = parts(ControllerParams())
+    reference = QPSolver("daqp")
+    other = QPSolver(name)
+    for offset in ((0.02, 0.0, 0.0), (0.0, 0.05, -0.03), (2.0, 0.0, 0.0)):
+        pb, lay = build_qp(tasks, limits, s, reference_at(s, offset), weights)
+        a = reference.solve(pb)
+        b = other.solve(pb)
+        assert a.found and b.found
+        np.testing.assert_allclose(b.x[lay.dq], a.x[lay.dq], atol=2e-3)
+
+
+def test_unknown_solver_names_what_to_install():
+    with pytest.raises(SolverUnavailable, match="choose one of"):
+        QPSolver("gurobi")
+
+
+def test_failed_solve_holds_the_arm_and_is_counted(world):
+    s = world.arms[0].read_state()
+    ctrl = ArmController(ControllerParams(), 7, blade_radius=0.075)
+    bad = Reference(np.array([np.nan, 0.0, 0.0]), np.zeros(3), s.normal, np.zeros(3))
+    dq, info = ctrl.step(s, bad, None)
+    assert not info.found and info.message
+    assert np.all(dq == 0)
+    assert ctrl.failures == 1
+    # and the next good tick works again
+    dq, info = ctrl.step(s, reference_at(s, (0.01, 0, 0)), None)
+    assert info.found and np.linalg.norm(dq) > 0
