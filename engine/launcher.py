@@ -18,7 +18,7 @@ import numpy as np
 
 from .flight import G, descent_time
 from .params import Params
-from .planner import pattern_flight_time
+from .planner import move_time, pattern_flight_time
 from .world import MAX_BALLS, World
 
 
@@ -80,42 +80,58 @@ class Launcher:
             elif not world.active[i] and i not in self.pending:
                 self.schedule_free_slot(world, i, t)
 
-    def _expected_arrivals(self, world: World, t: float) -> list[list[float]]:
-        """When the balls in play (and those about to be) reach each racket's impact height."""
-        out: list[list[float]] = [[], []]
+    def _lane_of(self, side: int, p: np.ndarray) -> int:
+        pts = self.points[side]
+        return int(np.argmin(np.hypot(*(pts[:, :2] - p[:2]).T)))
+
+    def _expected_arrivals(self, world: World, t: float) -> list[list[tuple[float, int]]]:
+        """(time, lane) of the coming arrivals at each racket's impact height, of the balls in
+        play and of those about to be released, over the next few cycles."""
+        out: list[list[tuple[float, int]]] = [[], []]
         z = [float(self.points[s][:, 2].mean()) for s in (0, 1)]
         for i in np.flatnonzero(world.active):
             p, v = world.ball_position(i), world.ball_velocity(i)
-            side = 0 if p[1] + v[1] * 0.3 > 0 else 1
-            dt = descent_time(p, v, z[side])
-            if dt is None:
-                continue
-            self._add_cycle(out, side, t + dt)
+            for side in (0, 1):
+                dt = descent_time(p, v, z[side])
+                if dt is None:
+                    continue
+                q = p + v * dt
+                if abs(q[1] - self.points[side][:, 1].mean()) < 0.2:
+                    self._add_cycle(out, side, t + dt, self._lane_of(side, q))
+                    break
         for launch in self.pending.values():
-            self._add_cycle(out, launch.side, launch.t_arrival)
+            self._add_cycle(out, launch.side, launch.t_arrival, launch.ball % len(self.points[launch.side]))
         return out
 
-    def _add_cycle(self, out: list[list[float]], side: int, t_arr: float) -> None:
+    def _add_cycle(self, out, side: int, t_arr: float, lane: int) -> None:
         for m in range(4):
-            out[side].append(t_arr + 2 * m * self.F)
-            out[1 - side].append(t_arr + (2 * m + 1) * self.F)
+            out[side].append((t_arr + 2 * m * self.F, lane))
+            out[1 - side].append((t_arr + (2 * m + 1) * self.F, lane))
 
     def schedule_free_slot(self, world: World, ball: int, t: float, delay: float = 0.0) -> None:
-        """Schedule ``ball`` into the emptiest slot of the running pattern."""
+        """Schedule ``ball`` into the emptiest slot of the running pattern: the earliest
+        arrival that leaves each racket the time it needs to move between the impact points
+        (and is at least 90 % of the pattern's even spacing 2F/N from the others)."""
         expected = self._expected_arrivals(world, t)
         n = max(self.count, 1)
-        wanted = 0.9 * 2.0 * self.F / n
+        even = 0.9 * 2.0 * self.F / n
         earliest = t + delay + self.fall_time + 0.05
         candidates = earliest + np.arange(0.0, 2.0 * self.F, 0.005)
         best = None
         for side in (0, 1):
-            arr = np.array(expected[side]) if expected[side] else None
+            pts = self.points[side]
+            mine = pts[ball % len(pts)]
+            if expected[side]:
+                times = np.array([e[0] for e in expected[side]])
+                need = np.array(
+                    [max(move_time(self.params.planner, pts[min(e[1], len(pts) - 1)], mine), even) for e in expected[side]]
+                )
             for tc in candidates:
-                gap = math.inf if arr is None else float(np.min(np.abs(arr - tc)))
-                score = (gap >= wanted, -tc if gap >= wanted else gap)
+                room = math.inf if not expected[side] else float(np.min(np.abs(times - tc) - need))
+                score = (room >= 0.0, -tc if room >= 0.0 else room)
                 if best is None or score > best[0]:
                     best = (score, side, tc)
-                if gap >= wanted:
+                if room >= 0.0:
                     break
         _, side, tc = best
         self._schedule(ball, side, float(tc))

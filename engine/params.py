@@ -303,7 +303,7 @@ class PlannerParams:
         unit="s", lo=0.0, hi=0.5,
     )
     swing_time_s: float = param(
-        0.12, "duration of the sinusoidal swing through the impact", unit="s", lo=0.02,
+        0.1, "duration of the sinusoidal swing through the impact", unit="s", lo=0.02,
         hi=0.5,
     )
     min_hit_interval_s: float = param(
@@ -311,7 +311,7 @@ class PlannerParams:
         lo=0.05, hi=2.0,
     )
     racket_speed_max: float = param(
-        1.2, "fastest racket move the planner asks for between impact points", unit="m/s",
+        1.5, "fastest racket move the planner asks for between impact points", unit="m/s",
         lo=0.1, hi=5.0,
     )
     max_tilt_deg: float = param(
@@ -324,17 +324,17 @@ class PlannerParams:
     )
     left: tuple[ImpactPoint, ...] = param(
         (
-            ImpactPoint((0.45, 0.25, 0.45), (0.0, -0.27, 0.963)),
+            ImpactPoint((0.47, 0.25, 0.45), (0.0, -0.27, 0.963)),
             ImpactPoint((0.55, 0.25, 0.45), (0.0, -0.27, 0.963)),
-            ImpactPoint((0.65, 0.25, 0.45), (0.0, -0.27, 0.963)),
+            ImpactPoint((0.63, 0.25, 0.45), (0.0, -0.27, 0.963)),
         ),
         "nominal impact points of the left racket",
     )
     right: tuple[ImpactPoint, ...] = param(
         (
-            ImpactPoint((0.45, -0.25, 0.45), (0.0, 0.27, 0.963)),
+            ImpactPoint((0.47, -0.25, 0.45), (0.0, 0.27, 0.963)),
             ImpactPoint((0.55, -0.25, 0.45), (0.0, 0.27, 0.963)),
-            ImpactPoint((0.65, -0.25, 0.45), (0.0, 0.27, 0.963)),
+            ImpactPoint((0.63, -0.25, 0.45), (0.0, 0.27, 0.963)),
         ),
         "nominal impact points of the right racket",
     )

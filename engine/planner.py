@@ -28,6 +28,8 @@ from .params import ImpactPoint, PlannerParams
 
 # A plan is committed once the swing has started, and a hit sooner than this is not taken.
 _MIN_LEAD_S = 0.03
+# Spare time asked for on top of a racket's move time when spacing the balls' arrivals.
+_TIMING_MARGIN_S = 0.02
 
 
 @dataclass
@@ -103,6 +105,13 @@ def pattern_flight_time(params: PlannerParams) -> float:
     a = np.array(params.left[len(params.left) // 2].position)
     b = np.array(params.right[len(params.right) // 2].position)
     return nominal_flight_time(params, a, b)
+
+
+def move_time(params: PlannerParams, p_from: np.ndarray, p_to: np.ndarray) -> float:
+    """Shortest time [s] a racket needs between a hit at ``p_from`` and one at ``p_to``: its
+    swing plus a sinusoidal move whose peak speed is ``racket_speed_max``."""
+    d = float(np.linalg.norm(p_to - p_from))
+    return params.swing_time_s + math.pi * d / (2.0 * params.racket_speed_max)
 
 
 @dataclass
@@ -276,11 +285,8 @@ class Planner:
         out.sort(key=lambda a: a.t)
         return out
 
-    def move_time(self, arm: int, p_from: np.ndarray, p_to: np.ndarray) -> float:
-        """Time the racket needs between two hits: its swing plus a sinusoidal move whose
-        peak speed is ``racket_speed_max``."""
-        d = float(np.linalg.norm(p_to - p_from))
-        return self.params.swing_time_s + math.pi * d / (2.0 * self.params.racket_speed_max)
+    def move_time(self, p_from: np.ndarray, p_to: np.ndarray) -> float:
+        return move_time(self.params, p_from, p_to)
 
     # -- planning ------------------------------------------------------------------------------
 
@@ -322,40 +328,52 @@ class Planner:
         F: float,
         previous: HitPlan | None,
     ) -> float:
-        """Nudge the flight time so the ball reaches the other racket well apart from the
-        other balls expected there ("change the apex" rather than have two balls due at once).
+        """Nudge the flight time so the ball reaches the other racket with enough time to
+        spare before and after the other balls expected there ("change the apex" rather than
+        have two balls due at once).
 
         Expected at the other racket: the balls flying there now, and the balls about to reach
-        this racket (they are thrown on after one flight time)."""
+        this racket (thrown on after about one flight time, to the point of their lane). Each
+        needs a gap of at least the racket's move time between the two impact points; among
+        the flight times within ``flight_time_adjust_s`` of the nominal one that leave every
+        gap, the nearest to nominal wins; if none does, the one with the most room.
+        """
         pp = self.params
         adjust = pp.flight_time_adjust_s
-        if adjust <= 0.0 or self.ball_count <= 1:
-            return F
         other = 1 - arr.arm
-        expected = [a.t for a in arrivals if a.arm == other and a.track != arr.track]
-        expected += [a.t + F for a in arrivals if a.arm == arr.arm and a.track != arr.track]
-        if not expected:
+        expected_t, expected_need = [], []
+        for a in arrivals:
+            if a.track == arr.track:
+                continue
+            if a.arm == other:
+                t_e, p_e = a.t, a.p
+            else:
+                lane = min(a.lane, len(self._points[other]) - 1)
+                t_e, p_e = a.t + F, self._points[other][lane]
+            expected_t.append(t_e)
+            expected_need.append(move_time(pp, p_e, target) + _TIMING_MARGIN_S)
+        if adjust <= 0.0 or not expected_t:
             return F
-        expected_arr = np.array(expected)
-        wanted = max(0.8 * 2.0 * F / self.ball_count, pp.min_hit_interval_s)
+        t_e = np.array(expected_t)
+        need = np.array(expected_need)
 
-        def gap(f: float) -> float:
-            return float(np.min(np.abs(expected_arr - (arr.t + f))))
+        def room(f: float) -> float:
+            return float(np.min(np.abs(t_e - (arr.t + f)) - need))
 
         if previous is not None and previous.track == arr.track:
             f_prev = previous.flight_time
-            if abs(f_prev - F) <= adjust + 1e-9 and gap(f_prev) >= wanted:
+            if abs(f_prev - F) <= adjust + 1e-9 and room(f_prev) >= 0.0:
                 return f_prev  # hysteresis: keep a choice that still works
         candidates = F + np.linspace(-adjust, adjust, int(round(2 * adjust / 0.005)) + 1)
         candidates = candidates[candidates > 0.2]
         if len(candidates) == 0:
             return F
-        gaps = np.array([gap(f) for f in candidates])
-        ok = gaps >= wanted
+        rooms = np.array([room(f) for f in candidates])
+        ok = rooms >= 0.0
         if ok.any():
             c = candidates[ok]
             return float(c[np.argmin(np.abs(c - F))])
-        return float(candidates[np.argmax(gaps)])
+        return float(candidates[np.argmax(rooms)])
 
     def update(self, t: float, estimates: list[BallEstimate]) -> None:
         """Re-plan every racket's next hit from the current estimates."""
@@ -376,7 +394,7 @@ class Planner:
                 if x.t < t + _MIN_LEAD_S:
                     continue
                 if a.last_plan is not None:
-                    need = self.move_time(a.index, a.last_plan.racket_hit, x.p)
+                    need = self.move_time(a.last_plan.ball_hit, x.p)
                     if x.t - a.last_hit_t < need:
                         continue
                 chosen = x

@@ -1,0 +1,124 @@
+"""The engine's background thread: parameters from other threads, pacing, errors."""
+
+import threading
+import time
+
+import pytest
+
+from engine import presets
+from engine.params import ParamError
+from engine.runner import Runner
+
+
+@pytest.fixture()
+def runner():
+    r = Runner(presets.load("one_ball"), seed=1, speed=4.0)
+    r.start()
+    yield r
+    r.stop()
+
+
+def test_parameters_from_other_threads_reach_the_engine(runner):
+    assert runner.wait_until(0.3)
+    errors = []
+
+    def writer(k1):
+        try:
+            runner.update("controller.k1", k1)
+        except Exception as e:  # pragma: no cover - would fail the test
+            errors.append(e)
+
+    threads = [threading.Thread(target=writer, args=(10.0 + i,)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    final = runner.params.controller.k1
+    deadline = time.monotonic() + 5
+    while runner.sim.controllers[0].position.gain != final and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert runner.sim.controllers[0].position.gain == final
+    assert runner.sim.params.controller.k1 == final
+
+
+def test_bad_value_is_refused_and_nothing_changes(runner):
+    before = runner.params
+    with pytest.raises(ParamError, match="controller.k2"):
+        runner.update("controller.k2", float("nan"))
+    with pytest.raises(ParamError, match="robot.left.tip_link"):
+        runner.update("robot.left.tip_link", "nowhere")
+    assert runner.params == before
+    assert runner.status().state == "running"
+
+
+def test_pause_step_and_reset(runner):
+    assert runner.wait_until(0.2)
+    runner.pause()
+    time.sleep(0.1)
+    t = runner.sim.time
+    time.sleep(0.2)
+    assert runner.sim.time == t
+    assert runner.status().state == "paused"
+    runner.step_once(5)
+    deadline = time.monotonic() + 2
+    while runner.sim.time < t + 0.005 - 1e-9 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert abs(runner.sim.time - (t + 0.005)) < 1e-9
+    runner.reset()
+    deadline = time.monotonic() + 2
+    while runner.sim.time != 0.0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert runner.sim.time == 0.0 and runner.sim.metrics.hits == []
+
+
+def test_reset_only_change_waits_for_reset(runner):
+    pending = runner.update("world.ball_radius_m", 0.021)
+    assert pending == ["world.ball_radius_m"]
+    time.sleep(0.1)
+    assert runner.status().pending_reset == ["world.ball_radius_m"]
+    assert runner.sim.world.radius == 0.02
+    runner.reset()
+    deadline = time.monotonic() + 5
+    while runner.sim.world.radius != 0.021 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert runner.sim.world.radius == 0.021
+    assert runner.status().pending_reset == []
+
+
+def test_an_exception_in_the_engine_is_reported_not_swallowed(runner, capsys):
+    assert runner.wait_until(0.1)
+    original = runner.sim.step
+
+    def broken():
+        raise RuntimeError("simulated fault")
+
+    runner.sim.step = broken
+    deadline = time.monotonic() + 3
+    while runner.status().state != "error" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    status = runner.status()
+    assert status.state == "error"
+    assert "simulated fault" in status.error and "Traceback" in status.error
+    assert runner.alive  # the thread lives on
+    assert "simulated fault" in capsys.readouterr().err
+    runner.sim.step = original
+    runner.reset()
+    runner.resume()
+    deadline = time.monotonic() + 3
+    while runner.status().state != "running" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert runner.status().state == "running"
+    assert runner.wait_until(0.05)
+
+
+def test_real_time_pacing():
+    r = Runner(presets.load("one_ball"), seed=1, speed=1.0)
+    r.start()
+    try:
+        t0 = time.monotonic()
+        time.sleep(1.0)
+        elapsed = time.monotonic() - t0
+        assert abs(r.sim.time - elapsed) < 0.25  # paced to the wall clock, not as fast as it can
+    finally:
+        r.stop()
