@@ -7,6 +7,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
+import numba
 import numpy as np
 
 
@@ -111,42 +114,48 @@ def manipulability(J: np.ndarray) -> float:
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
-def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross products of two (n, 3) arrays."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-_I1 = np.array([1, 2, 0])
-_I2 = np.array([2, 0, 1])
-
-
+@numba.njit(cache=True)
 def manipulability_and_gradient(J: np.ndarray) -> tuple[float, np.ndarray]:
-    """m = √det(JJᵀ) and ∂m/∂θ for a chain of revolute joints.
+    """m = √det(JJᵀ) and ∂m/∂θ for a chain of revolute joints (compiled: it runs every tick).
 
     ∂m/∂θ_k = m · tr((JJᵀ)⁻¹ J ∂Jᵀ/∂θ_k) = m · Σ_i X_i · ∂J_i/∂θ_k with X = (JJᵀ)⁻¹J. Putting
     :func:`jacobian_derivatives` into the sum and using a·(b×c) = b·(c×a), the terms with
-    i ≥ k are z_k · (v_i × X_i^v + z_i × X_i^ω) and those with i < k are
-    v_k · (X_i^v × z_i): a suffix and a prefix sum, O(n) instead of O(n²) work.
+    i ≥ k are z_k · c_i with c_i = v_i × X_i^v + z_i × X_i^ω, and those with i < k are
+    v_k · d_i with d_i = X_i^v × z_i: a suffix and a prefix sum, O(n) instead of O(n²).
     """
+    n = J.shape[1]
+    grad = np.zeros(n)
     JJt = J @ J.T
     det = np.linalg.det(JJt)
     if det <= 1e-24:
-        return 0.0, np.zeros(J.shape[1])
-    m = float(np.sqrt(det))
+        return 0.0, grad
+    m = np.sqrt(det)
     X = np.linalg.solve(JJt, J)
-    # one batched cross product of the pairs (v_i, X_i^v), (z_i, X_i^ω), (X_i^v, z_i)
-    a = np.stack((J[:3], J[3:], X[:3]), axis=1)  # (3 coords, 3 pairs, n)
-    b = np.stack((X[:3], X[3:], J[3:]), axis=1)
-    r = a[_I1] * b[_I2] - a[_I2] * b[_I1]  # (3, 3, n)
-    c = r[:, 0] + r[:, 1]  # (3, n)
-    d = r[:, 2]
-    suffix = np.cumsum(c[:, ::-1], axis=1)[:, ::-1]  # Σ_{i ≥ k} c_i
-    prefix = np.cumsum(d, axis=1) - d  # Σ_{i < k} d_i
-    grad = (J[3:] * suffix).sum(axis=0) + (J[:3] * prefix).sum(axis=0)
+    c = np.empty((n, 3))
+    d = np.empty((n, 3))
+    for i in range(n):
+        v0, v1, v2 = J[0, i], J[1, i], J[2, i]
+        z0, z1, z2 = J[3, i], J[4, i], J[5, i]
+        a0, a1, a2 = X[0, i], X[1, i], X[2, i]
+        b0, b1, b2 = X[3, i], X[4, i], X[5, i]
+        c[i, 0] = v1 * a2 - v2 * a1 + z1 * b2 - z2 * b1
+        c[i, 1] = v2 * a0 - v0 * a2 + z2 * b0 - z0 * b2
+        c[i, 2] = v0 * a1 - v1 * a0 + z0 * b1 - z1 * b0
+        d[i, 0] = a1 * z2 - a2 * z1
+        d[i, 1] = a2 * z0 - a0 * z2
+        d[i, 2] = a0 * z1 - a1 * z0
+    s0 = s1 = s2 = 0.0
+    for k in range(n - 1, -1, -1):  # Σ_{i ≥ k} c_i
+        s0 += c[k, 0]
+        s1 += c[k, 1]
+        s2 += c[k, 2]
+        grad[k] = J[3, k] * s0 + J[4, k] * s1 + J[5, k] * s2
+    s0 = s1 = s2 = 0.0
+    for k in range(n):  # Σ_{i < k} d_i
+        grad[k] += J[0, k] * s0 + J[1, k] * s1 + J[2, k] * s2
+        s0 += d[k, 0]
+        s1 += d[k, 1]
+        s2 += d[k, 2]
     return m, m * grad
 
 
@@ -212,27 +221,28 @@ def normal_error(n: np.ndarray, n_des: np.ndarray) -> np.ndarray:
     """Orientation error of the blade normal as a unit quaternion's vector part.
 
     The error quaternion is the shortest rotation from the current normal ``n`` to the wanted
-    one ``n_des``; its vector part ε = sin(θ/2)·axis lies in the blade plane. For a small error
-    ω = 2kε drives it to zero at rate k.
+    one ``n_des``: q = (1 + n·n_d, n × n_d)/√(2(1 + n·n_d)). Its vector part ε = sin(θ/2)·axis
+    lies in the blade plane; for a small error ω = 2kε drives it to zero at rate k.
     """
-    q = quat_between(n, n_des)
-    return q[1:]
+    c = float(n @ n_des)
+    if c < -1.0 + 1e-9:
+        return quat_between(n, n_des)[1:]
+    return cross(n, n_des) / np.sqrt(2.0 * (1.0 + c))
 
 
 def slerp_normal(a: np.ndarray, b: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Rotate unit vector ``a`` towards ``b`` by fraction ``s``.
+    """Rotate unit vector ``a`` towards ``b`` by fraction ``s`` (about their common normal).
 
     Returns (the rotated vector, the unit rotation axis, the full angle [rad]).
     """
-    c = float(np.clip(np.dot(a, b), -1.0, 1.0))
-    angle = float(np.arccos(c))
+    c = float(np.clip(a @ b, -1.0, 1.0))
+    angle = math.acos(c)
     axis = cross(a, b)
-    norm = np.linalg.norm(axis)
+    norm = math.sqrt(float(axis @ axis))
     if norm < 1e-9 or angle < 1e-9:
-        return b.copy() if s >= 1.0 else a.copy(), np.zeros(3), 0.0
-    axis = axis / norm
+        return (b.copy() if s >= 1.0 else a.copy()), np.zeros(3), 0.0
+    axis /= norm
     th = angle * s
-    rotated = a * np.cos(th) + cross(axis, a) * np.sin(th) + axis * np.dot(axis, a) * (
-        1 - np.cos(th)
-    )
+    # Rodrigues with axis ⊥ a: a cos θ + (axis × a) sin θ
+    rotated = a * math.cos(th) + cross(axis, a) * math.sin(th)
     return rotated, axis, angle

@@ -142,7 +142,15 @@ class Observer:
     ) -> tuple[float, int, np.ndarray, np.ndarray] | None:
         """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]."""
         best = None
+        speed = float(np.sqrt(v @ v)) + 5.0  # generous bound on the ball's speed relative to the racket
         for a, hist in enumerate(self.rackets):
+            if hist.i == 0:
+                continue
+            last = (hist.i - 1) % _HISTORY
+            d = p - hist.p[last]
+            reach = self.blade_radius + self.contact_offset + speed * (t1 - t0 + 0.05)
+            if float(d @ d) > reach * reach:
+                continue  # too far from this racket to meet it in the interval
             idx = hist.window(t0, t1)
             if len(idx) < 2:
                 continue

@@ -20,6 +20,7 @@ from .params import ArmParams, ParamError, RacketParams
 _RACKET_COLOR = np.array([0.75, 0.12, 0.1])
 _HANDLE_COLOR = np.array([0.55, 0.36, 0.2])
 _HANDLE_RADIUS = 0.013
+_ZERO = np.zeros(3)
 
 
 class RobotError(ParamError):
@@ -65,17 +66,18 @@ class DartArm:
     jac_columns: np.ndarray
     """columns of the racket's Jacobian that belong to the arm's dofs"""
 
+    def __post_init__(self) -> None:
+        # DART's Jacobian rows are (ω, v); ours are (v, ω)
+        self._jac_index = np.ix_([3, 4, 5, 0, 1, 2], self.jac_columns)
+
     def read_state(self) -> ArmState:
         """The arm's joint state and the racket's kinematics, from the encoders (exact)."""
-        q_all = self.skeleton.getPositions()
-        dq_all = self.skeleton.getVelocities()
-        J6 = self.racket.getWorldJacobian(np.zeros(3))[:, self.jac_columns]
-        J = np.vstack((J6[3:], J6[:3]))
+        dq = self.skeleton.getVelocities()[self.dofs]
+        J = self.racket.getWorldJacobian(_ZERO)[self._jac_index]
         T = self.racket.getWorldTransform().matrix()
-        dq = dq_all[self.dofs]
         twist = J @ dq
         return ArmState(
-            q=q_all[self.dofs],
+            q=self.skeleton.getPositions()[self.dofs],
             dq=dq,
             q_min=self.q_min,
             q_max=self.q_max,

@@ -1,9 +1,13 @@
-"""Solving the QP: through qpsolvers, the solver selectable, warm-started.
+"""Solving the QP: the problem is a ``qpsolvers.Problem``, the solver selectable, warm-started.
 
-qpsolvers re-runs OSQP's setup on every call (~0.4 ms here), so for ``osqp`` this module keeps
-one OSQP workspace per arm and only updates its numbers (fixed sparsity pattern), warm-started
-from the previous solution. Every other solver goes through ``qpsolvers.solve_problem`` with
-the previous solution as ``initvals`` (solvers that cannot warm-start ignore it).
+``quadprog`` and ``proxqp`` go through ``qpsolvers.solve_problem`` with the previous solution
+as ``initvals``. For the two solvers that run every tick the wrapper's per-call work costs
+more than the solve itself, so they are called through their own APIs on the same problem:
+``osqp`` keeps one workspace per arm and only updates its numbers (fixed sparsity pattern,
+warm-started; qpsolvers re-runs OSQP's setup on every call), ``daqp`` gets the constraints
+stacked the way it wants them and the previous solution as its primal start. The results are
+the same (tests/test_qp.py checks every solver against DAQP); ``tools/bench.py`` measures the
+times.
 """
 
 from __future__ import annotations
@@ -44,12 +48,15 @@ class QPSolver:
         self._x: np.ndarray | None = None
         self._osqp = None
         self._osqp_key: tuple | None = None
+        self._daqp_key: tuple | None = None
 
     def solve(self, problem: qpsolvers.Problem) -> QPResult:
         t0 = time.perf_counter()
         try:
             if self.name == "osqp":
                 x = self._solve_osqp(problem)
+            elif self.name == "daqp":
+                x = self._solve_daqp(problem)
             else:
                 initvals = self._x if self._x is not None and self._x.size == problem.q.size else None
                 sol = qpsolvers.solve_problem(problem, solver=self.name, initvals=initvals)
@@ -62,6 +69,25 @@ class QPSolver:
             return QPResult(None, False, dt, f"{self.name} found no solution")
         self._x = x
         return QPResult(x, True, dt)
+
+    def _solve_daqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
+        import daqp
+
+        m_ineq, m_eq = pb.G.shape[0], pb.A.shape[0]
+        key = (pb.q.size, m_ineq, m_eq)
+        if self._daqp_key != key:
+            self._sense = np.zeros(pb.q.size + m_ineq + m_eq, dtype=np.intc)
+            self._sense[pb.q.size + m_ineq :] = 5  # equality rows
+            self._no_lower = np.full(m_ineq, -1e30)
+            self._daqp_key = key
+        C = np.vstack((pb.G, pb.A))
+        upper = np.concatenate((pb.ub, pb.h, pb.b))
+        lower = np.concatenate((pb.lb, self._no_lower, pb.b))
+        start = self._x if self._x is not None and self._x.size == pb.q.size else None
+        x, _obj, exitflag, _info = daqp.solve(
+            pb.P, pb.q, C, upper, lower, self._sense, primal_start=start
+        )
+        return x if exitflag > 0 else None
 
     def _solve_osqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
         import osqp

@@ -125,15 +125,20 @@ class Separation(Limit):
     def rows(self, state: ArmState, other: ArmState | None) -> LimitRows:
         if other is None:
             return LimitRows(np.zeros((1, state.q.size)), np.array([1e3]), np.array([0.0]))
-        mine = np.array((state.p_racket, state.p_wrist))
-        theirs = np.array((other.p_racket, other.p_wrist))
-        d = mine[:, None, :] - theirs[None, :, :]  # (2, 2, 3)
-        centre = np.sqrt((d * d).sum(axis=2))
-        gaps = centre - self._radii_sum
-        i, j = divmod(int(np.argmin(gaps)), 2)
-        u = d[i, j] / max(centre[i, j], 1e-9)
-        jac = (u @ state.point_jacobian(mine[i]))[None, :]
-        self._value[0] = gaps[i, j]
+        mine = (state.p_racket, state.p_wrist)
+        theirs = (other.p_racket, other.p_wrist)
+        best = (np.inf, 0, None, 0.0)
+        for i in range(2):
+            for j in range(2):
+                d = mine[i] - theirs[j]
+                centre = float(np.sqrt(d @ d))
+                gap = centre - self._radii_sum[i, j]
+                if gap < best[0]:
+                    best = (gap, i, d, centre)
+        gap, i, d, centre = best
+        u = d / max(centre, 1e-9)
+        jac = (u @ (state.J[:3] if i == 0 else state.point_jacobian(mine[i])))[None, :]
+        self._value[0] = gap
         return LimitRows(jac, self._value, self._bound)
 
 
