@@ -53,6 +53,17 @@ class Metrics:
             out += list(np.diff(ts))
         return out
 
+    def flight_times(self) -> list[float]:
+        """Measured flight times [s]: from one racket's hit of a ball to the other's."""
+        last: dict[int, HitEvent] = {}
+        out = []
+        for h in self.hits:
+            prev = last.get(h.ball)
+            if prev is not None and prev.arm != h.arm:
+                out.append(h.t - prev.t)
+            last[h.ball] = h
+        return out
+
     def summary(self, *, balls: int, sim_time: float, wall_time: float) -> dict:
         def stats(ns: list[int]) -> dict:
             if not ns:
@@ -62,6 +73,8 @@ class Metrics:
 
         errors = [h.error for h in self.hits if h.error is not None]
         intervals = self.hit_intervals()
+        flights = self.flight_times()
+        F = float(np.median(flights)) if flights else None
         return {
             "balls": balls,
             "sim_time_s": round(sim_time, 6),
@@ -82,5 +95,9 @@ class Metrics:
             },
             "hit_interval_s": {
                 "median": round(float(np.median(intervals)), 4) if intervals else None,
+                # Shannon's juggling theorem with zero dwell, F·H = V·N: with H = 2 rackets
+                # each one hits every 2F/N (F: the measured flight time)
+                "shannon": round(2.0 * F / max(balls, 1), 4) if F is not None else None,
             },
+            "flight_time_s": {"median": round(F, 4) if F is not None else None},
         }

@@ -282,7 +282,8 @@ class Simulation:
             balls=self.params.balls.count, sim_time=self.time, wall_time=self.wall_time
         )
         out["seed"] = self.seed
-        out["pattern_flight_time_s"] = round(pattern_flight_time(self.params.planner), 4)
+        flights = [p.flight_time for a in self.planner.arms for p in a.history]
+        out["flight_time_s"]["planned"] = round(float(np.median(flights)), 4) if flights else None
         return out
 
     def visual_shapes(self) -> list[VisualShape]:
