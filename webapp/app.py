@@ -1,0 +1,467 @@
+"""The dashboard: ``serve()``, the GUI's wiring and the update loop.
+
+    serve(params, host=..., port=...)   blocks until Ctrl-C
+
+The engine runs in its own thread (:class:`engine.runner.Runner`). GUI callbacks only record
+what the user asked (:class:`webapp.edits.Edits` applies it in order); one update loop
+thread draws each new snapshot inside ``server.atomic()`` at about 30 Hz and refreshes the
+status and plots a few times a second. Every browser tab sees the same server-side GUI and
+scene, so a change made in one shows in all.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import viser
+
+from engine import presets
+from engine.params import Params, loads, to_json
+from engine.runner import Runner, Status
+from engine.simulation import Snapshot
+
+from .controls import ParamControls
+from .edits import Edits
+from .plots import Plots
+from .scene import SHADOWS, ImpactGizmos, SceneView
+
+FPS = 30.0
+"""scene updates per second"""
+STATUS_PERIOD_S = 0.25
+PLOT_PERIOD_S = 0.5
+
+
+class PortInUse(RuntimeError):
+    pass
+
+
+def check_port(host: str, port: int) -> None:
+    """Raise :class:`PortInUse` unless ``host:port`` can be bound now."""
+    if not 0 < port < 65536:
+        raise PortInUse(f"port {port} is not a valid TCP port (1–65535)")
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError as e:
+            raise PortInUse(
+                f"port {port} is in use on {host} ({e.strerror}); stop the other server "
+                f"or choose another port with --port"
+            ) from None
+
+
+def _last_line(text: str) -> str:
+    lines = [ln for ln in text.strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+class Dashboard:
+    """The GUI and scene of one viser server for one runner.
+
+    Build it before ``runner.start()`` (it reads the world's shapes once), then
+    :meth:`start`; :meth:`stop` ends the update loop and the edit worker (not the runner).
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        runner: Runner,
+        *,
+        preset: str | None = None,
+        preset_dir: Path | None = None,
+    ) -> None:
+        self.server = server
+        self.runner = runner
+        self.preset_dir = presets.PRESET_DIR if preset_dir is None else Path(preset_dir)
+        self.edits = Edits(runner, self._report)
+        self._stop = threading.Event()
+        self._sync = threading.RLock()
+        self._thread: threading.Thread | None = None
+        self.messages: list[str] = []
+        """every message shown to users, oldest first (for tests and logs)"""
+
+        server.gui.configure_theme(
+            control_width="large",
+            show_share_button=False,
+            dark_mode=False,
+            brand_color=(51, 115, 230),
+        )
+        server.scene.set_up_direction("+z")
+        server.scene.configure_default_lights(enabled=True, cast_shadow=SHADOWS)
+        server.initial_camera.position = (2.0, 0.55, 0.95)
+        server.initial_camera.look_at = (0.3, 0.2, 0.5)
+
+        shapes = runner.sim.visual_shapes()  # once, before the engine thread runs
+        first = runner.snapshot()
+        assert first is not None
+        self.scene = SceneView(server, shapes, first, runner.params)
+        self.gizmos = ImpactGizmos(server, self.edits)
+        self.gizmos.build(runner.params)
+
+        gui = server.gui
+        self.message = gui.add_markdown("Connected.")
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Run", viser.Icon.PLAYER_PLAY):
+            self._build_run()
+        with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS) as tuning:
+            pass
+        self.controls = ParamControls(server, self.edits, parent=tuning)
+        self.controls.build(runner.params)
+        with tabs.add_tab("Presets", viser.Icon.FILE_DOWNLOAD):
+            self._build_presets(preset)
+        with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
+            self.plots = Plots(server)
+        runner.listeners.append(self._on_params)
+
+    # -- GUI -----------------------------------------------------------------------------------
+
+    def _build_run(self) -> None:
+        gui, runner, edits = self.server.gui, self.runner, self.edits
+        self.pause_button = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+        step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
+        self.step_ticks = gui.add_number(
+            "ticks per step",
+            10,
+            min=1,
+            max=5000,
+            step=1,
+            hint="world ticks (of world.dt_s each) advanced by one press of Step",
+        )
+        reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+        launch = gui.add_button("Launch a ball", icon=viser.Icon.BALL_TENNIS)
+        drop = gui.add_button("Drop all", icon=viser.Icon.ARROW_DOWN)
+        self.speed = gui.add_slider(
+            "speed",
+            min=0.05,
+            max=4.0,
+            step=0.05,
+            initial_value=1.0,
+            hint="simulated seconds per wall-clock second",
+        )
+        with gui.add_folder("View"):
+            paths = gui.add_checkbox(
+                "parabolas and plans",
+                True,
+                hint="predicted parabola of each tracked ball up to its next impact, the "
+                "planned throw (dashed), the planned intercept and racket normal",
+            )
+            trails = gui.add_checkbox("trails", True, hint="a short trail behind each ball")
+            gizmos = gui.add_checkbox(
+                "impact-point gizmos",
+                True,
+                hint="drag a nominal impact point b (or turn its direction n) to change it",
+            )
+        self.status = gui.add_markdown("")
+
+        @self.pause_button.on_click
+        def _(event: Any) -> None:
+            paused = runner.status().state != "running"
+            edits.call(runner.resume if paused else runner.pause, client=event.client)
+
+        @step.on_click
+        def _(event: Any) -> None:
+            def do() -> None:
+                runner.pause()
+                runner.step_once(int(self.step_ticks.value))
+
+            edits.call(do, client=event.client)
+
+        @reset.on_click
+        def _(event: Any) -> None:
+            edits.call(self._reset, client=event.client)
+
+        @launch.on_click
+        def _(event: Any) -> None:
+            edits.call(runner.launch_ball, client=event.client)
+
+        @drop.on_click
+        def _(event: Any) -> None:
+            edits.call(runner.drop_all, client=event.client)
+
+        @self.speed.on_update
+        def _(event: Any) -> None:
+            if event.client is not None:
+                value = float(self.speed.value)
+                edits.call(lambda: runner.set_speed(value), client=event.client)
+
+        @paths.on_update
+        def _(_: Any) -> None:
+            self.scene.show_paths = bool(paths.value)
+
+        @trails.on_update
+        def _(_: Any) -> None:
+            self.scene.show_trails = bool(trails.value)
+
+        @gizmos.on_update
+        def _(_: Any) -> None:
+            self.gizmos.set_visible(bool(gizmos.value))
+
+    def _build_presets(self, preset: str | None) -> None:
+        gui, edits = self.server.gui, self.edits
+        names = presets.list_presets(self.preset_dir) or ["(none)"]
+        start = preset if preset in names else names[0]
+        self.preset_list = gui.add_dropdown(
+            "preset", names, initial_value=start, hint="JSON files in presets/"
+        )
+        load = gui.add_button("Load", icon=viser.Icon.FOLDER_OPEN, hint="load it and reset")
+        gui.add_markdown("---")
+        self.save_name = gui.add_text(
+            "save as",
+            f"{start}_tuned" if start != "(none)" else "my_tuning",
+            hint="NAME → presets/NAME.json (letters, digits, '_' and '-', at most 64)",
+        )
+        save = gui.add_button("Save", icon=viser.Icon.DEVICE_FLOPPY)
+        download = gui.add_button(
+            "Download JSON", icon=viser.Icon.DOWNLOAD, hint="the current tuning as a file"
+        )
+        upload = gui.add_upload_button(
+            "Upload JSON",
+            icon=viser.Icon.UPLOAD,
+            mime_type="application/json",
+            hint="a preset file: validated, then loaded and reset",
+        )
+
+        @load.on_click
+        def _(event: Any) -> None:
+            name = self.preset_list.value
+            edits.call(lambda: self._load(name), client=event.client)
+
+        @save.on_click
+        def _(event: Any) -> None:
+            name = self.save_name.value.strip()
+            edits.call(lambda: self._save(name, event.client, overwrite=False), client=event.client)
+
+        @download.on_click
+        def _(event: Any) -> None:
+            if event.client is None:
+                return
+            name = self.save_name.value.strip() or "tuning"
+            data = to_json(self.runner.params).encode("utf-8")
+            event.client.send_file_download(f"{name}.json", data, save_immediately=True)
+
+        @upload.on_upload
+        def _(event: Any) -> None:
+            f = upload.value
+            edits.call(lambda: self._upload(f.name, f.content), client=event.client)
+
+    # -- actions (run in the edit worker, in order) ---------------------------------------------
+
+    def _adopt(self, params: Params, what: str) -> str:
+        self.runner.set_params(params)
+        self._reset()
+        return f"{what}: loaded and reset"
+
+    def _load(self, name: str) -> str:
+        return self._adopt(presets.load(name, self.preset_dir), f"preset {name}")
+
+    def _upload(self, filename: str, content: bytes) -> str:
+        text = content.decode("utf-8")  # UnicodeDecodeError: refused by Edits
+        return self._adopt(loads(text, source=filename or "upload"), f"upload {filename}")
+
+    def _save(self, name: str, client: Any, *, overwrite: bool) -> str | None:
+        presets.check_name(name)
+        path = self.preset_dir / f"{name}.json"
+        if path.exists() and not overwrite:
+            if client is None:
+                raise FileExistsError(f"preset {name!r} exists")
+            self._confirm_overwrite(client, name)
+            return None
+        presets.save(self.runner.params, name, overwrite=overwrite, directory=self.preset_dir)
+        names = presets.list_presets(self.preset_dir)
+        with self._sync:
+            self.preset_list.options = names
+            self.preset_list.value = name
+        return f"saved {self.preset_dir.name}/{name}.json"
+
+    def _confirm_overwrite(self, client: Any, name: str) -> None:
+        with client.gui.add_modal(f"Overwrite preset {name}?") as modal:
+            client.gui.add_markdown(f"`presets/{name}.json` exists. Replace it?")
+            yes = client.gui.add_button("Overwrite", color="red")
+            no = client.gui.add_button("Cancel")
+
+        @yes.on_click
+        def _(_: Any) -> None:
+            modal.close()
+            self.edits.call(lambda: self._save(name, client, overwrite=True), client=client)
+
+        @no.on_click
+        def _(_: Any) -> None:
+            modal.close()
+            self._report(client, f"kept presets/{name}.json as it was", False)
+
+    def _reset(self) -> None:
+        """Reset; if reset-only keys changed, redraw the rebuilt world's shapes too."""
+        runner = self.runner
+        status = runner.status()
+        if not status.pending_reset:
+            runner.reset()
+            return
+        was_running = status.state == "running"
+        runner.pause()
+        runner.reset()
+        deadline = time.monotonic() + 30.0
+        while runner.status().pending_reset and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.05)  # the engine thread is now idle (paused): its world can be read
+        snap = runner.snapshot()
+        if snap is not None:
+            with self.server.atomic():
+                self.scene.rebuild(runner.sim.visual_shapes(), snap)
+        if was_running:
+            runner.resume()
+
+    # -- reporting and syncing -----------------------------------------------------------------
+
+    def _report(self, client: Any, text: str, error: bool) -> None:
+        self.messages.append(text)
+        self.message.content = f"**⚠ {text}**" if error else text
+        if error:
+            print(f"dashboard: {text}", file=sys.stderr)
+        if client is not None:
+            client.add_notification(
+                title="Refused" if error else "OK",
+                body=text,
+                auto_close_seconds=6.0,
+                color="red" if error else "blue",
+                with_close_button=True,
+            )
+
+    def _on_params(self, params: Params) -> None:
+        """Runner listener: every accepted tree reaches every view (and so every tab)."""
+        with self._sync:
+            self.scene.params = params
+            self.controls.show(params)
+            self.gizmos.show(params)
+
+    # -- the update loop -----------------------------------------------------------------------
+
+    def start(self) -> None:
+        if not self.runner.alive:
+            self.runner.start()
+        self._thread = threading.Thread(target=self._loop, name="webapp-frames", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        self.edits.stop()
+
+    def _loop(self) -> None:
+        period = 1.0 / FPS
+        last: Snapshot | None = None
+        last_status = last_plot = 0.0
+        next_frame = time.perf_counter()
+        while not self._stop.is_set():
+            try:
+                now = time.perf_counter()
+                snap = self.runner.snapshot()
+                if snap is not None and snap is not last:
+                    last = snap
+                    self.plots.record(snap)
+                    if self.server.get_clients():
+                        with self._sync, self.server.atomic():
+                            self.scene.draw(snap)
+                if now - last_status >= STATUS_PERIOD_S:
+                    last_status = now
+                    self._show_status(self.runner.status(), snap)
+                if now - last_plot >= PLOT_PERIOD_S:
+                    last_plot = now
+                    self.plots.push()
+            except Exception:  # keep drawing; say what went wrong once per failure
+                print(f"dashboard: update loop error:\n{traceback.format_exc()}", file=sys.stderr)
+                time.sleep(0.5)
+            next_frame += period
+            delay = next_frame - time.perf_counter()
+            if delay < -period:  # fell behind: do not try to catch up
+                next_frame = time.perf_counter()
+            else:
+                time.sleep(max(delay, 0.0))
+
+    def _show_status(self, st: Status, snap: Snapshot | None) -> None:
+        paused = st.state != "running"
+        label = "Resume" if paused else "Pause"
+        if self.pause_button.label != label:
+            self.pause_button.label = label
+            self.pause_button.icon = viser.Icon.PLAYER_PLAY if paused else viser.Icon.PLAYER_PAUSE
+        rows = [
+            ("state", st.state),
+            ("sim time", f"{st.sim_time:.2f} s"),
+            ("real-time factor", f"{st.real_time_factor:.2f} (speed {st.speed:g})"),
+        ]
+        if snap is not None:
+            left, right = snap.arms[0], snap.arms[1]
+            err = snap.last_impact_error_mm
+            rows += [
+                (
+                    "hits",
+                    f"{snap.hits} (left {snap.hits_per_arm[0]}, right {snap.hits_per_arm[1]})",
+                ),
+                ("drops", f"{snap.drops}"),
+                ("consecutive hits", f"{snap.consecutive} (best {snap.max_consecutive})"),
+                ("QP time", f"left {left.qp_us:.0f} µs, right {right.qp_us:.0f} µs"),
+                ("QP failures", f"{snap.qp_failures}"),
+                ("last impact error", "–" if err is None else f"{err:.1f} mm"),
+                ("pattern flight time", f"{snap.pattern_flight_time:.3f} s"),
+            ]
+        if st.pending_reset:
+            rows.append(("waiting for reset", ", ".join(st.pending_reset)))
+        if st.error:
+            rows.append(("**engine error**", _last_line(st.error).replace("|", "\\|")))
+        elif snap is not None and snap.warning:
+            rows.append(("last warning", snap.warning.replace("|", "\\|")))
+        text = "| | |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows)
+        if self.status.content != text:
+            self.status.content = text
+
+
+def serve(
+    params: Params,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    seed: int = 0,
+    preset: str | None = None,
+) -> int:
+    """Run the engine and the dashboard at http://HOST:PORT until Ctrl-C (exit code)."""
+    try:
+        check_port(host, port)
+    except PortInUse as e:
+        print(f"juggle serve: {e}", file=sys.stderr)
+        return 1
+    runner = Runner(params, seed=seed, snapshot_hz=FPS)
+    server = viser.ViserServer(host=host, port=port, verbose=False)
+    if server.get_port() != port:  # viser moved to another port: someone took ours meanwhile
+        server.stop()
+        print(
+            f"juggle serve: port {port} is in use on {host}; choose another with --port",
+            file=sys.stderr,
+        )
+        return 1
+    dashboard = Dashboard(server, runner, preset=preset)
+    dashboard.start()
+    print(f"juggle serve: dashboard at http://{host}:{port} (Ctrl-C to stop)", flush=True)
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        print("juggle serve: stopping", file=sys.stderr)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        dashboard.stop()
+        runner.stop()
+        server.stop()
+    return 0

@@ -1,0 +1,483 @@
+"""The 3D view: the DART world's own shapes, balls, parabolas, plans and impact-point gizmos.
+
+Each robot shape is one mesh with its size baked in, so a frame moves it with one pose
+update; the parabolas, planned throws, racket normals and trails are one line-segment node
+each, whose arrays are replaced in place. Nothing is created or removed per frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import trimesh
+import viser
+
+from engine import flight
+from engine.params import ImpactPoint, Params, changed_keys
+from engine.simulation import Snapshot, VisualShape
+
+from .edits import Edits
+
+ARM_COLORS = ((0.85, 0.25, 0.2), (0.2, 0.45, 0.9))
+"""left, right: intercept markers, gizmo arrows"""
+_UNMATCHED = (0.6, 0.6, 0.6)
+_PATH_POINTS = 28
+_TRAIL_FRAMES = 14
+SHADOWS = False
+"""shadow maps: pretty, but costly in a software-rendering browser"""
+MATERIAL = "toon5"
+"""cheap to shade; 'standard' (PBR) halves the frame rate of a software-rendering browser"""
+
+
+def _rgb255(color: Sequence[float]) -> tuple[int, int, int]:
+    return tuple(round(255 * float(c)) for c in color[:3])  # type: ignore[return-value]
+
+
+# ----------------------------------------------------------------------------------------------
+# Geometry helpers
+# ----------------------------------------------------------------------------------------------
+
+
+def wxyz_from_matrices(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) of rotation matrices, shape (..., 3, 3) → (..., 4)."""
+    R = np.asarray(R, dtype=float)
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    w = 0.5 * np.sqrt(np.maximum(0.0, 1.0 + m00 + m11 + m22))
+    x = 0.5 * np.sqrt(np.maximum(0.0, 1.0 + m00 - m11 - m22))
+    y = 0.5 * np.sqrt(np.maximum(0.0, 1.0 - m00 + m11 - m22))
+    z = 0.5 * np.sqrt(np.maximum(0.0, 1.0 - m00 - m11 + m22))
+    x = np.copysign(x, R[..., 2, 1] - R[..., 1, 2])
+    y = np.copysign(y, R[..., 0, 2] - R[..., 2, 0])
+    z = np.copysign(z, R[..., 1, 0] - R[..., 0, 1])
+    q = np.stack([w, x, y, z], axis=-1)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def wxyz_z_to(n: Sequence[float]) -> np.ndarray:
+    """The smallest rotation taking +z to the direction ``n``, as (w, x, y, z)."""
+    n = np.asarray(n, dtype=float)
+    n = n / np.linalg.norm(n)
+    c = float(n[2])
+    if c < -1.0 + 1e-9:
+        return np.array([0.0, 1.0, 0.0, 0.0])
+    axis = np.cross([0.0, 0.0, 1.0], n)
+    q = np.array([1.0 + c, *axis])
+    return q / np.linalg.norm(q)
+
+
+def z_axis_of(wxyz: Sequence[float]) -> np.ndarray:
+    """Third column of the rotation matrix of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz)
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+def polyline_segments(points: np.ndarray, *, dashed: bool = False) -> np.ndarray:
+    """(n, 3) points → (n−1, 2, 3) segments (every other one when ``dashed``)."""
+    seg = np.stack([points[:-1], points[1:]], axis=1)
+    return seg[::2] if dashed else seg
+
+
+def _unit_mesh(kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """Unit box (side 1), cylinder (radius 1, height 1 along z) or sphere (radius 1)."""
+    if kind == "box":
+        mesh = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    elif kind == "cylinder":
+        mesh = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=28)
+    else:
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    return np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32)
+
+
+def _shape_scale(shape: VisualShape) -> tuple[float, float, float]:
+    if shape.kind == "box":
+        return tuple(float(s) for s in shape.size[:3])  # type: ignore[return-value]
+    if shape.kind == "cylinder":
+        r, h = shape.size[:2]
+        return (float(r), float(r), float(h))
+    r = float(shape.size[0])
+    return (r, r, r)
+
+
+def floor_height(shapes: Sequence[VisualShape], transforms: Sequence[np.ndarray]) -> float:
+    """Height of the lowest corner of the shapes' bounding boxes (the robot's feet)."""
+    corners = np.array(
+        [[x, y, z, 1.0] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
+    )
+    z = 0.0
+    for s in shapes:
+        extent = np.array(_shape_scale(s)) * (1.0 if s.kind == "box" else 2.0)
+        if s.kind == "cylinder":
+            extent[2] /= 2.0  # height, not a radius
+        T = np.asarray(transforms[s.body]) @ s.offset
+        world = (T @ (corners * np.r_[extent, 1.0]).T).T
+        z = min(z, float(world[:, 2].min()))
+    return z
+
+
+# ----------------------------------------------------------------------------------------------
+# Impact-point gizmos
+# ----------------------------------------------------------------------------------------------
+
+
+SIDES = ("left", "right")
+
+
+@dataclass
+class ImpactGizmos:
+    """Each nominal impact point b_j^i as a dot with an arrow along n_j^i, and a draggable
+    gizmo on it (which can be hidden; the dots and arrows stay).
+
+    Dragging records an edit of the whole point (``planner.left.0``); the number inputs of
+    the same keys follow through the runner's listeners. Moving the numbers moves the gizmo.
+    """
+
+    server: viser.ViserServer
+    edits: Edits
+    handles: dict[str, Any] = field(default_factory=dict)
+    """'planner.left.0' → transform controls"""
+    markers: dict[str, Any] = field(default_factory=dict)
+    """'planner.left.0' → frame holding the dot and the arrow"""
+    _set_wxyz: dict[str, np.ndarray] = field(default_factory=dict)
+    _shown: Params | None = None
+    visible: bool = True
+
+    def build(self, params: Params) -> None:
+        for h in [*self.handles.values(), *self.markers.values()]:
+            h.remove()
+        self.handles, self.markers, self._set_wxyz = {}, {}, {}
+        scene = self.server.scene
+        for a, side in enumerate(SIDES):
+            for j, point in enumerate(getattr(params.planner, side)):
+                key = f"planner.{side}.{j}"
+                wxyz = wxyz_z_to(point.normal)
+                marker = scene.add_frame(
+                    f"/impact_points/{side}_{j}",
+                    show_axes=False,
+                    position=point.position,
+                    wxyz=wxyz,
+                )
+                scene.add_line_segments(
+                    f"/impact_points/{side}_{j}/normal",
+                    np.array([[[0, 0, 0], [0, 0, 0.12]]], np.float32),
+                    colors=ARM_COLORS[a],
+                    thickness=0.005,
+                )
+                scene.add_icosphere(
+                    f"/impact_points/{side}_{j}/dot",
+                    radius=0.008,
+                    color=_rgb255(ARM_COLORS[a]),
+                    subdivisions=1,
+                    material=MATERIAL,
+                )
+                h = scene.add_transform_controls(
+                    f"/impact_gizmos/{side}_{j}",
+                    scale=0.09,
+                    line_width=1.5,
+                    position=point.position,
+                    wxyz=wxyz,
+                    visible=self.visible,
+                )
+                self._set_wxyz[key] = wxyz
+                h.on_update(self._callback(key, h))
+                self.handles[key] = h
+                self.markers[key] = marker
+        self._shown = params
+
+    def _callback(self, key: str, handle: Any):
+        async def on_update(event: Any) -> None:
+            if event.client is None:
+                return
+            current: ImpactPoint = _point(self.edits.runner.params, key)
+            position = tuple(round(float(x), 4) for x in handle.position)
+            wxyz = np.asarray(handle.wxyz, dtype=float)
+            normal = current.normal
+            if np.abs(np.abs(wxyz @ self._set_wxyz[key]) - 1.0) > 1e-7:  # it was turned
+                normal = tuple(round(float(x), 4) for x in z_axis_of(wxyz))
+            if position == current.position and normal == current.normal:
+                return
+            self.edits.set(
+                key,
+                ImpactPoint(position, normal),
+                view="gizmo",
+                client=event.client,
+                on_refused=lambda: self._place(key, _point(self.edits.runner.params, key)),
+            )
+
+        return on_update
+
+    def _place(self, key: str, point: ImpactPoint, *, gizmo: bool = True) -> None:
+        wxyz = wxyz_z_to(point.normal)
+        marker = self.markers.get(key)
+        if marker is not None:
+            marker.position = point.position
+            marker.wxyz = wxyz
+        h = self.handles.get(key)
+        if h is not None and gizmo:
+            self._set_wxyz[key] = wxyz
+            h.position = point.position
+            h.wxyz = wxyz
+
+    def show(self, params: Params) -> None:
+        """Follow an accepted tree (skipping the gizmo being dragged)."""
+        if self._shown is None:
+            return
+        shape = [len(getattr(params.planner, s)) for s in SIDES]
+        if shape != [len(getattr(self._shown.planner, s)) for s in SIDES]:
+            self.build(params)
+            return
+        origin = self.edits.origin
+        changed = {
+            ".".join(k.split(".")[:3])
+            for k in changed_keys(self._shown, params)
+            if k.startswith(("planner.left.", "planner.right."))
+        }
+        for key in changed & self.handles.keys():
+            # the gizmo being dragged is already there; its dot and arrow follow
+            self._place(key, _point(params, key), gizmo=origin != (key, "gizmo"))
+        self._shown = params
+
+    def set_visible(self, visible: bool) -> None:
+        self.visible = visible
+        for h in self.handles.values():
+            h.visible = visible
+
+
+def _point(params: Params, key: str) -> ImpactPoint:
+    _, side, j = key.split(".")
+    return getattr(params.planner, side)[int(j)]
+
+
+# ----------------------------------------------------------------------------------------------
+# The per-frame view
+# ----------------------------------------------------------------------------------------------
+
+
+class SceneView:
+    """Draws snapshots. Build once from ``Simulation.visual_shapes()``; call :meth:`draw`
+    inside ``server.atomic()`` from the update loop."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        shapes: Sequence[VisualShape],
+        first: Snapshot,
+        params: Params,
+    ) -> None:
+        self.server = server
+        scene = server.scene
+        self.show_paths = True
+        self.show_trails = True
+        self.params = params
+        self.meshes: list[Any] = []
+        """one mesh per robot shape, in the order of ``self._bodies``"""
+        self.balls: list[Any] = []
+        self.grid: Any = None
+        empty = np.zeros((1, 2, 3), np.float32)
+        self.predicted = scene.add_line_segments(
+            "/paths/predicted", empty, colors=(0, 0, 0), thickness=0.006, visible=False
+        )
+        self.planned = scene.add_line_segments(
+            "/paths/planned", empty, colors=(0, 0, 0), thickness=0.006, visible=False
+        )
+        self.normals = scene.add_line_segments(
+            "/paths/normals", empty, colors=(0, 0, 0), thickness=0.004, visible=False
+        )
+        self.trails = scene.add_line_segments(
+            "/trails", empty, colors=(0, 0, 0), thickness=0.004, visible=False
+        )
+        self.intercepts = [
+            scene.add_icosphere(
+                f"/intercept/{side}",
+                radius=0.014,
+                color=ARM_COLORS[a],
+                opacity=0.75,
+                visible=False,
+            )
+            for a, side in enumerate(SIDES)
+        ]
+        self._last_t = -1.0
+        self._visible: dict[int, bool] = {}
+        self.rebuild(shapes, first)
+
+    def rebuild(self, shapes: Sequence[VisualShape], first: Snapshot) -> None:
+        """(Re)create the meshes of the world's shapes (at start-up and after a rebuild)."""
+        scene = self.server.scene
+        for old in [*self.meshes, *self.balls, self.grid]:
+            if old is not None:
+                old.remove()
+        n_bodies = len(first.body_transforms)
+        n_balls = len(first.ball_positions)
+        self.ball_body0 = n_bodies - n_balls
+        robot = [s for s in shapes if s.body < self.ball_body0]
+        z_floor = floor_height(robot, first.body_transforms)
+        self.grid = scene.add_grid(
+            "/floor",
+            width=3.0,
+            height=3.0,
+            cell_size=0.1,
+            section_size=0.5,
+            position=(0.3, 0.0, z_floor),
+            plane="xy",
+            cell_color=(185, 185, 185),
+            section_color=(120, 120, 120),
+            shadow_opacity=0.0,
+        )
+        # One mesh per shape, its size baked into the vertices: moving it is one pose update.
+        # (Batched instancing and PBR lighting cost far more in a software-rendering browser.)
+        self.meshes = []
+        for i, shape in enumerate(robot):
+            v, f = _unit_mesh(shape.kind)
+            self.meshes.append(
+                scene.add_mesh_simple(
+                    f"/robot/shape_{i}",
+                    v * np.asarray(_shape_scale(shape), np.float32),
+                    f,
+                    color=_rgb255(shape.color),
+                    material=MATERIAL,
+                    cast_shadow=SHADOWS,
+                    receive_shadow=SHADOWS,
+                )
+            )
+        self._bodies = np.array([s.body for s in robot], dtype=int)
+        self._offsets = np.array([s.offset for s in robot], dtype=float).reshape(-1, 4, 4)
+
+        balls = sorted(
+            (s for s in shapes if s.body >= self.ball_body0 and s.kind == "sphere"),
+            key=lambda s: s.body,
+        )
+        self.ball_colors = np.array([s.color for s in balls], dtype=float).reshape(-1, 3)
+        self.balls = [
+            scene.add_icosphere(
+                f"/balls/ball_{i}",
+                radius=float(s.size[0]),
+                color=_rgb255(s.color),
+                subdivisions=2,
+                material=MATERIAL,
+                cast_shadow=SHADOWS,
+                receive_shadow=SHADOWS,
+                visible=False,
+            )
+            for i, s in enumerate(balls)
+        ]
+        self._trail = np.zeros((_TRAIL_FRAMES, n_balls, 3))
+        self._trail_ok = np.zeros((_TRAIL_FRAMES, n_balls), dtype=bool)
+        self.draw(first)
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _set_visible(self, handle: Any, visible: bool) -> None:
+        if self._visible.get(id(handle)) != visible:
+            handle.visible = visible
+            self._visible[id(handle)] = visible
+
+    def _lines(self, handle: Any, segments: list[np.ndarray], colors: list[np.ndarray]) -> None:
+        if not segments:
+            self._set_visible(handle, False)
+            return
+        handle.points = np.concatenate(segments).astype(np.float32)
+        handle.colors = (np.concatenate(colors) * 255).astype(np.uint8)
+        self._set_visible(handle, True)
+
+    def _impact_height(self) -> float:
+        pl = self.params.planner
+        return float(np.mean([p.position[2] for p in (*pl.left, *pl.right)]))
+
+    # -- per frame -----------------------------------------------------------------------------
+
+    def draw(self, snap: Snapshot) -> None:
+        T = np.asarray(snap.body_transforms, dtype=float)
+        if self.meshes:
+            W = T[self._bodies] @ self._offsets
+            positions = W[:, :3, 3]
+            wxyzs = wxyz_from_matrices(W[:, :3, :3])
+            for mesh, p, q in zip(self.meshes, positions, wxyzs, strict=True):
+                mesh.position = p
+                mesh.wxyz = q
+        for ball, active, p in zip(self.balls, snap.ball_active, snap.ball_positions, strict=False):
+            if active:
+                ball.position = p
+            self._set_visible(ball, bool(active))
+        colors = self._track_colors(snap)
+        self._draw_paths(snap, colors)
+        self._draw_trails(snap)
+
+    def _track_colors(self, snap: Snapshot) -> dict[int, np.ndarray]:
+        """Colour of each track: that of the true ball nearest its estimate."""
+        active = np.flatnonzero(snap.ball_active)
+        out: dict[int, np.ndarray] = {}
+        for est in snap.estimates:
+            color = np.array(_UNMATCHED)
+            if active.size:
+                d = np.linalg.norm(snap.ball_positions[active] - est.p, axis=1)
+                k = int(np.argmin(d))
+                if d[k] < 0.15:
+                    color = self.ball_colors[active[k]]
+            out[est.track] = color
+        return out
+
+    def _draw_paths(self, snap: Snapshot, colors: dict[int, np.ndarray]) -> None:
+        plans = {arm.plan.track: arm.plan for arm in snap.arms if arm.plan is not None}
+        segs, cols = [], []
+        if self.show_paths:
+            z_hit = self._impact_height()
+            for est in snap.estimates:
+                if not est.confirmed:
+                    continue
+                plan = plans.get(est.track)
+                if plan is not None and plan.t_hit > est.t:
+                    duration = float(plan.t_hit - est.t)
+                else:
+                    duration = flight.descent_time(est.p, est.v, z_hit) or 0.0
+                duration = min(duration, 2.5)
+                if duration <= 1e-3:
+                    continue
+                s = polyline_segments(flight.sample(est.p, est.v, duration, _PATH_POINTS))
+                segs.append(s)
+                cols.append(np.broadcast_to(colors.get(est.track, _UNMATCHED), s.shape))
+        self._lines(self.predicted, segs, cols)
+
+        segs, cols, nsegs, ncols = [], [], [], []
+        for a, arm in enumerate(snap.arms):
+            plan = arm.plan
+            marker = self.intercepts[a]
+            if plan is None or not self.show_paths:
+                self._set_visible(marker, False)
+                continue
+            marker.position = tuple(float(x) for x in plan.ball_hit)
+            self._set_visible(marker, True)
+            out = flight.sample(plan.ball_hit, plan.v_out, plan.flight_time, 2 * _PATH_POINTS)
+            s = polyline_segments(out, dashed=True)
+            segs.append(s)
+            cols.append(np.broadcast_to(colors.get(plan.track, ARM_COLORS[a]), s.shape))
+            tip = plan.ball_hit + 0.1 * np.asarray(plan.normal)
+            nsegs.append(np.array([[plan.ball_hit, tip]]))
+            ncols.append(np.broadcast_to(ARM_COLORS[a], (1, 2, 3)))
+        self._lines(self.planned, segs, cols)
+        self._lines(self.normals, nsegs, ncols)
+
+    def _draw_trails(self, snap: Snapshot) -> None:
+        if snap.t < self._last_t:  # a reset: forget the old trails
+            self._trail_ok[:] = False
+        self._last_t = snap.t
+        self._trail = np.roll(self._trail, 1, axis=0)
+        self._trail_ok = np.roll(self._trail_ok, 1, axis=0)
+        self._trail[0] = snap.ball_positions
+        self._trail_ok[0] = snap.ball_active
+        if not self.show_trails:
+            self._set_visible(self.trails, False)
+            return
+        a, b = self._trail[:-1], self._trail[1:]
+        ok = self._trail_ok[:-1] & self._trail_ok[1:]
+        ok &= np.linalg.norm(a - b, axis=-1) < 0.3
+        frames, balls = np.nonzero(ok)
+        if frames.size == 0:
+            self._set_visible(self.trails, False)
+            return
+        segs = np.stack([a[frames, balls], b[frames, balls]], axis=1)
+        fade = (1.0 - frames / _TRAIL_FRAMES)[:, None, None]
+        base = self.ball_colors[balls][:, None, :]
+        cols = np.broadcast_to(base * fade + (1.0 - fade) * 0.85, segs.shape)
+        self._lines(self.trails, [segs], [cols])
