@@ -5,8 +5,9 @@ The launcher is part of the world (a person feeding balls): it sees the true bal
 observer's estimates. For N balls with flight time F between the rackets, a pattern with
 evenly spaced hits at each racket (every 2F/N, Shannon's theorem with zero dwell) has ball k
 reach the left racket at 2F·k/N (mod 2F); a ball whose slot falls in the second half reaches the
-right racket first, F earlier. Ball k flies in lane k (mod the number of nominal points), so
-balls crossing in opposite directions never share a vertical plane.
+right racket first, F earlier. Each ball has its own lane (a pair of nominal points, one per
+racket; :func:`engine.planner.lane_order`), so balls crossing in opposite directions do not
+share a vertical plane while there are at least as many lanes as balls.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from .flight import G, descent_time
 from .params import Params
-from .planner import move_time, pattern_flight_time
+from .planner import lane_order, move_time, pattern_flight_time
 from .world import MAX_BALLS, World
 
 
@@ -61,9 +62,12 @@ class Launcher:
             side = 0 if tau < self.F - 1e-9 else 1
             self._schedule(k, side, t_first + (tau if side == 0 else tau - self.F))
 
+    def lane(self, ball: int) -> int:
+        n = min(len(self.points[0]), len(self.points[1]))
+        return lane_order(n)[ball % n]
+
     def _release_point(self, ball: int, side: int) -> np.ndarray:
-        pts = self.points[side]
-        return pts[ball % len(pts)] + np.array([0.0, 0.0, self.h])
+        return self.points[side][self.lane(ball)] + np.array([0.0, 0.0, self.h])
 
     def _schedule(self, ball: int, side: int, t_arrival: float) -> None:
         self.pending[ball] = Launch(
@@ -100,7 +104,7 @@ class Launcher:
                     self._add_cycle(out, side, t + dt, self._lane_of(side, q))
                     break
         for launch in self.pending.values():
-            self._add_cycle(out, launch.side, launch.t_arrival, launch.ball % len(self.points[launch.side]))
+            self._add_cycle(out, launch.side, launch.t_arrival, self.lane(launch.ball))
         return out
 
     def _add_cycle(self, out, side: int, t_arr: float, lane: int) -> None:
@@ -120,7 +124,7 @@ class Launcher:
         best = None
         for side in (0, 1):
             pts = self.points[side]
-            mine = pts[ball % len(pts)]
+            mine = pts[self.lane(ball)]
             if expected[side]:
                 times = np.array([e[0] for e in expected[side]])
                 need = np.array(

@@ -5,11 +5,16 @@ last detection; a frame is associated to the tracks by Mahalanobis gating around
 prediction at the frame's capture time (nearest pairs first); detections left over start new
 tracks; tracks not seen for ``timeout_s`` are dropped.
 
+A detection outside every gate but within ``recover_distance_m`` of a track that got no
+detection in that frame restarts that track's velocity (covariance inflated, then updated):
+the ball met something the model did not predict. Two tracks that come to describe the same
+ball are merged.
+
 Impacts: the controller knows its rackets' motion exactly (joint encoders), so the observer keeps
 a short history of each racket's pose and velocity. With ``impact = "model"``, whenever a
 track's predicted path crosses a racket blade the filter applies eq. (3) at that instant (with
 the model's α) and inflates its covariance; with ``"reinit"`` it does nothing special, the
-post-impact detections fall outside the gate and start a fresh track.
+post-impact detections fall outside the gate and restart the track as above.
 """
 
 from __future__ import annotations
@@ -119,6 +124,7 @@ class Observer:
         self._next_id = 0
         self.frames = 0
         self.impacts_modelled = 0
+        self.recoveries = 0
 
     # -- model ---------------------------------------------------------------------------------
 
@@ -241,10 +247,49 @@ class Observer:
             tr.t_seen = t_capture
             tr.updates += 1
         for di in range(len(points)):
-            if di not in used_d:
-                self.tracks.append(Track(self._next_id, t_capture, points[di], p))
-                self._next_id += 1
+            if di in used_d:
+                continue
+            # A detection outside every gate but close to a track that got nothing this frame
+            # is that ball after something the model missed (an impact, a wrong α): restart
+            # the track's velocity from this detection rather than start a second track.
+            near = None
+            for ti, tr in enumerate(self.tracks):
+                if ti in used_t:
+                    continue
+                dist = float(np.linalg.norm(points[di] - tr.kf.x[:3]))
+                if dist <= p.recover_distance_m and (near is None or dist < near[0]):
+                    near = (dist, ti)
+            if near is not None:
+                tr = self.tracks[near[1]]
+                tr.kf.P = tr.kf.P + np.diag([0.0] * 3 + [p.init_velocity_std**2] * 3)
+                tr.kf.P[:3, :3] += np.eye(3) * near[0] ** 2
+                tr.kf.update(points[di], R=self._R)
+                tr.t_seen = t_capture
+                tr.updates += 1
+                used_t.add(near[1])
+                self.recoveries += 1
+                continue
+            self.tracks.append(Track(self._next_id, t_capture, points[di], p))
+            self._next_id += 1
         self.tracks = [tr for tr in self.tracks if t_capture - tr.t_seen <= p.timeout_s]
+        self._merge_duplicates()
+
+    def _merge_duplicates(self) -> None:
+        """Two tracks on one ball (same place, same velocity): keep the older."""
+        if len(self.tracks) < 2:
+            return
+        keep = []
+        for tr in sorted(self.tracks, key=lambda x: -x.updates):
+            dup = False
+            for other in keep:
+                d = tr.kf.x - other.kf.x
+                if np.linalg.norm(d[:3]) < 0.015 and np.linalg.norm(d[3:]) < 0.5:
+                    dup = True
+                    break
+            if not dup:
+                keep.append(tr)
+        if len(keep) != len(self.tracks):
+            self.tracks = sorted(keep, key=lambda x: x.id)
 
     # -- outputs -------------------------------------------------------------------------------
 

@@ -249,7 +249,7 @@ class ObserverParams:
         step=0.0005,
     )
     gate: float = param(
-        5.0, "association gate: Mahalanobis distance a detection may lie from a track", lo=1.0,
+        8.0, "association gate: Mahalanobis distance a detection may lie from a track", lo=1.0,
         hi=30.0,
     )
     impact: str = param(
@@ -266,6 +266,12 @@ class ObserverParams:
     )
     init_velocity_std: float = param(
         3.0, "velocity uncertainty of a new track", unit="m/s", lo=0.1, hi=20.0
+    )
+    recover_distance_m: float = param(
+        0.08,
+        "a detection outside the gate but this close to a track that got none restarts that "
+        "track's velocity instead of starting a new track",
+        unit="m", lo=0.0, hi=0.5,
     )
     confirm_detections: int = param(
         3, "detections before a new track is used for planning", lo=1, hi=20, step=1
@@ -324,17 +330,17 @@ class PlannerParams:
     )
     left: tuple[ImpactPoint, ...] = param(
         (
-            ImpactPoint((0.47, 0.25, 0.45), (0.0, -0.27, 0.963)),
+            ImpactPoint((0.45, 0.25, 0.45), (0.0, -0.27, 0.963)),
             ImpactPoint((0.55, 0.25, 0.45), (0.0, -0.27, 0.963)),
-            ImpactPoint((0.63, 0.25, 0.45), (0.0, -0.27, 0.963)),
+            ImpactPoint((0.65, 0.25, 0.45), (0.0, -0.27, 0.963)),
         ),
         "nominal impact points of the left racket",
     )
     right: tuple[ImpactPoint, ...] = param(
         (
-            ImpactPoint((0.47, -0.25, 0.45), (0.0, 0.27, 0.963)),
+            ImpactPoint((0.45, -0.25, 0.45), (0.0, 0.27, 0.963)),
             ImpactPoint((0.55, -0.25, 0.45), (0.0, 0.27, 0.963)),
-            ImpactPoint((0.63, -0.25, 0.45), (0.0, 0.27, 0.963)),
+            ImpactPoint((0.65, -0.25, 0.45), (0.0, 0.27, 0.963)),
         ),
         "nominal impact points of the right racket",
     )

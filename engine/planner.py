@@ -107,6 +107,14 @@ def pattern_flight_time(params: PlannerParams) -> float:
     return nominal_flight_time(params, a, b)
 
 
+def lane_order(n: int) -> list[int]:
+    """Lanes in the order balls take them: even lanes up, odd lanes down (0, 2, 4, 3, 1).
+
+    A racket meets the balls in the same cyclic order as they were introduced, so this keeps
+    every move between consecutive hits to at most two lane spacings."""
+    return list(range(0, n, 2)) + [k for k in range(n - 1, 0, -1) if k % 2 == 1]
+
+
 def move_time(params: PlannerParams, p_from: np.ndarray, p_to: np.ndarray) -> float:
     """Shortest time [s] a racket needs between a hit at ``p_from`` and one at ``p_to``: its
     swing plus a sinusoidal move whose peak speed is ``racket_speed_max``."""
@@ -230,6 +238,8 @@ class Planner:
             ArmPlanner(1, params.right, contact_offset, params.swing_time_s),
         ]
         self.arrivals: list[Arrival] = []
+        self.lanes: dict[int, int] = {}
+        """lane (index of the nominal point pair) of each track"""
         self.configure(params, ball_count)
 
     def configure(self, params: PlannerParams, ball_count: int) -> None:
@@ -257,6 +267,7 @@ class Planner:
             a.last_plan = None
             a.history.clear()
         self.arrivals = []
+        self.lanes = {}
 
     # -- prediction ----------------------------------------------------------------------------
 
@@ -276,6 +287,12 @@ class Planner:
         return best
 
     def predict_arrivals(self, estimates: list[BallEstimate]) -> list[Arrival]:
+        """Each confirmed track's next arrival at the racket whose nominal points are nearest,
+        with its lane.
+
+        A track keeps its lane once a racket has swung at it (so a ball that drifts between
+        lanes is steered back by its next throw instead of joining another ball's lane);
+        until then it takes the free lane nearest to where it arrives."""
         out = []
         for est in estimates:
             cands = [a for a in (self._arrival(est, 0), self._arrival(est, 1)) if a is not None]
@@ -283,6 +300,19 @@ class Planner:
             if cands:
                 out.append(min(cands, key=lambda a: a.distance))
         out.sort(key=lambda a: a.t)
+        alive = {e.track for e in estimates}
+        self.lanes = {k: v for k, v in self.lanes.items() if k in alive}
+        n_lanes = min(len(self._points[0]), len(self._points[1]))
+        taken = {v for v in self.lanes.values() if v < n_lanes}
+        for a in out:
+            lane = self.lanes.get(a.track)
+            if lane is None or lane >= n_lanes:
+                pts = self._points[a.arm][:n_lanes]
+                order = np.argsort(np.hypot(*(pts[:, :2] - a.p[:2]).T))
+                free = [int(k) for k in order if int(k) not in taken]
+                lane = free[0] if free else int(order[0])
+                taken.add(lane)
+            a.lane = lane
         return out
 
     def move_time(self, p_from: np.ndarray, p_to: np.ndarray) -> float:
@@ -293,8 +323,7 @@ class Planner:
     def _plan_hit(self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None) -> HitPlan:
         pp = self.params
         other = 1 - arr.arm
-        target_lane = min(arr.lane, len(self._points[other]) - 1)
-        target = self._points[other][target_lane]
+        target = self._points[other][arr.lane]
         F = nominal_flight_time(pp, arr.p, target)
         F = self._choose_flight_time(arr, arrivals, target, F, previous)
         v_out = flight.throw_velocity(arr.p, target, F)
@@ -348,8 +377,7 @@ class Planner:
             if a.arm == other:
                 t_e, p_e = a.t, a.p
             else:
-                lane = min(a.lane, len(self._points[other]) - 1)
-                t_e, p_e = a.t + F, self._points[other][lane]
+                t_e, p_e = a.t + F, self._points[other][a.lane]
             expected_t.append(t_e)
             expected_need.append(move_time(pp, p_e, target) + _TIMING_MARGIN_S)
         if adjust <= 0.0 or not expected_t:
@@ -385,6 +413,7 @@ class Planner:
             mine = [x for x in arrivals if x.arm == a.index]
             current = a.plan
             if a.committed(t):
+                self.lanes[current.track] = current.lane
                 arr = next((x for x in mine if x.track == current.track), None)
                 if arr is not None and abs(arr.t - current.t_hit) < 0.05:
                     a.set_plan(t, self._plan_hit(arr, arrivals, current))
