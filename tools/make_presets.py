@@ -18,6 +18,19 @@ PRESETS: dict[str, dict] = {
     "one_ball": {"balls.count": 1},
     "two_balls": {"balls.count": 2},
     "three_ball_cascade": {"balls.count": 3},
+    "five_balls": {
+        "balls.count": 5,
+        "planner.flight_time_s": 0.75,
+        "balls.launch_height_m": 0.69,
+        "planner.left": [
+            {"position": [x, 0.25, 0.45], "normal": [0.0, -0.22, 0.975]}
+            for x in (0.40, 0.475, 0.55, 0.625, 0.70)
+        ],
+        "planner.right": [
+            {"position": [x, -0.25, 0.45], "normal": [0.0, 0.22, 0.975]}
+            for x in (0.40, 0.475, 0.55, 0.625, 0.70)
+        ],
+    },
 }
 
 
