@@ -3,8 +3,10 @@
 Never imports viser; the dashboard (``webapp``) only reads snapshots and writes parameters.
 """
 
-from .params import Params, ParamError, from_dict, to_dict, to_json, with_value
-from .presets import DEFAULT_PRESET, list_presets, load as load_preset, save as save_preset
+from .params import ParamError, Params, from_dict, to_dict, to_json, with_value
+from .presets import DEFAULT_PRESET, list_presets
+from .presets import load as load_preset
+from .presets import save as save_preset
 from .runner import Runner, Status
 from .simulation import PROJECT_ROOT, Simulation, Snapshot
 

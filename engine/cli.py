@@ -1,9 +1,9 @@
 """``juggle``: the command line.
 
-    juggle run [--preset NAME|PATH] [--balls N] [--duration S] [--seed K] [--noise SIGMA_M]
-               [--set dotted.key=value ...] [--json]
-    juggle serve [--preset NAME|PATH] [--host 127.0.0.1] [--port 8080]
-    juggle presets list | show NAME | validate PATH
+juggle run [--preset NAME|PATH] [--balls N] [--duration S] [--seed K] [--noise SIGMA_M]
+           [--set dotted.key=value ...] [--json]
+juggle serve [--preset NAME|PATH] [--host 127.0.0.1] [--port 8080]
+juggle presets list | show NAME | validate PATH
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import sys
 import time
 
 from . import presets
-from .params import Params, ParamError, parse_assignment, to_json, with_value
+from .params import ParamError, Params, parse_assignment, to_json, with_value
 
 
 def _tree(args: argparse.Namespace) -> Params:
@@ -101,8 +101,8 @@ def cmd_presets(args: argparse.Namespace) -> int:
     if args.action == "validate":
         if not args.target:
             raise ParamError("", "presets validate needs a PATH")
-        from .world import check_params
         from .simulation import PROJECT_ROOT
+        from .world import check_params
 
         params = presets.load(args.target)
         check_params(params, PROJECT_ROOT)
@@ -123,9 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=60.0, help="simulated seconds")
     run.add_argument("--seed", type=int, default=0, help="random seed (vision noise)")
     run.add_argument("--noise", type=float, help="vision noise σ [m] (vision.noise_m)")
-    run.add_argument(
-        "--set", action="append", metavar="dotted.key=value", help="set any parameter"
-    )
+    run.add_argument("--set", action="append", metavar="dotted.key=value", help="set any parameter")
     run.add_argument("--json", action="store_true", help="one JSON object on stdout")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)

@@ -19,11 +19,11 @@ from .tasks import (
     Limit,
     NormalTask,
     PositionTask,
+    QPBuilder,
     Separation,
     Task,
     Weights,
     Workspace,
-    QPBuilder,
 )
 
 
@@ -100,5 +100,7 @@ class ArmController:
             return np.zeros(self.n), ControlInfo(False, seconds, message, 0.0, 0.0, m, err)
         dq = np.clip(x[lay.dq], -state.dq_max, state.dq_max)
         nu1, nu2 = x[lay.nu1], x[lay.nu2]
-        info = ControlInfo(True, seconds, "", float(np.sqrt(nu1 @ nu1)), float(np.sqrt(nu2 @ nu2)), m, err)
+        info = ControlInfo(
+            True, seconds, "", float(np.sqrt(nu1 @ nu1)), float(np.sqrt(nu2 @ nu2)), m, err
+        )
         return dq, info

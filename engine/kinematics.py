@@ -5,9 +5,8 @@ Tasks and limits see an :class:`ArmState`; how it is filled from DART is `engine
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numba
 import numpy as np

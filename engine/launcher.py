@@ -128,7 +128,12 @@ class Launcher:
             if expected[side]:
                 times = np.array([e[0] for e in expected[side]])
                 need = np.array(
-                    [max(move_time(self.params.planner, pts[min(e[1], len(pts) - 1)], mine), even) for e in expected[side]]
+                    [
+                        max(
+                            move_time(self.params.planner, pts[min(e[1], len(pts) - 1)], mine), even
+                        )
+                        for e in expected[side]
+                    ]
                 )
             for tc in candidates:
                 room = math.inf if not expected[side] else float(np.min(np.abs(times - tc) - need))

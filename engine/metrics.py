@@ -69,7 +69,10 @@ class Metrics:
             if not ns:
                 return {"median": None, "p99": None}
             a = np.asarray(ns) / 1000.0
-            return {"median": round(float(np.median(a)), 2), "p99": round(float(np.percentile(a, 99)), 2)}
+            return {
+                "median": round(float(np.median(a)), 2),
+                "p99": round(float(np.percentile(a, 99)), 2),
+            }
 
         errors = [h.error for h in self.hits if h.error is not None]
         intervals = self.hit_intervals()

@@ -148,13 +148,15 @@ class Observer:
     ) -> tuple[float, int, np.ndarray, np.ndarray] | None:
         """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]."""
         best = None
-        speed = float(np.sqrt(v @ v)) + 5.0  # generous bound on the ball's speed relative to the racket
+        speed = float(np.sqrt(v @ v)) + 10.0 * (t1 - t0)  # the ball's fastest in the interval
         for a, hist in enumerate(self.rackets):
             if hist.i == 0:
                 continue
             last = (hist.i - 1) % _HISTORY
             d = p - hist.p[last]
-            reach = self.blade_radius + self.contact_offset + speed * (t1 - t0 + 0.05)
+            # a racket moves well under 4 m/s; its newest sample may be up to (t_last − t0) old
+            lag = max(hist.t[last] - t0, 0.0)
+            reach = self.blade_radius + self.contact_offset + speed * (t1 - t0) + 4.0 * lag + 0.02
             if float(d @ d) > reach * reach:
                 continue  # too far from this racket to meet it in the interval
             idx = hist.window(t0, t1)

@@ -82,14 +82,20 @@ class ImpactPoint:
     """A nominal impact point b_j^i of racket i and its nominal direction n_j^i."""
 
     position: Vec3 = param(
-        (0.55, 0.25, 0.45), "ball centre at impact, world frame", unit="m", lo=-2.0, hi=2.0,
+        (0.55, 0.25, 0.45),
+        "ball centre at impact, world frame",
+        unit="m",
+        lo=-2.0,
+        hi=2.0,
         step=0.005,
     )
     normal: Vec3 = param(
         (0.0, 0.0, 1.0),
         "nominal racket normal at this point; the planned normal stays within "
         "planner.max_tilt_deg of it",
-        lo=-1.0, hi=1.0, step=0.01,
+        lo=-1.0,
+        hi=1.0,
+        step=0.01,
     )
 
 
@@ -106,26 +112,45 @@ class ArmParams:
     base_link: str = param("left_link0", "first link of the arm's chain", reset=True)
     tip_link: str = param("left_flange", "link the racket is fixed to", reset=True)
     mount_xyz: Vec3 = param(
-        (0.0, 0.0, 0.0), "position of the URDF's root link in the world", unit="m", lo=-3.0,
-        hi=3.0, reset=True,
+        (0.0, 0.0, 0.0),
+        "position of the URDF's root link in the world",
+        unit="m",
+        lo=-3.0,
+        hi=3.0,
+        reset=True,
     )
     mount_rpy: Vec3 = param(
-        (0.0, 0.0, 0.0), "roll-pitch-yaw of the URDF's root link in the world", unit="rad",
-        lo=-math.pi, hi=math.pi, reset=True,
+        (0.0, 0.0, 0.0),
+        "roll-pitch-yaw of the URDF's root link in the world",
+        unit="rad",
+        lo=-math.pi,
+        hi=math.pi,
+        reset=True,
     )
     racket_xyz: Vec3 = param(
-        (0.0, 0.0, 0.175), "blade centre in the tip link's frame", unit="m", lo=-1.0, hi=1.0,
+        (0.0, 0.0, 0.175),
+        "blade centre in the tip link's frame",
+        unit="m",
+        lo=-1.0,
+        hi=1.0,
         reset=True,
     )
     racket_rpy: Vec3 = param(
         (-math.pi / 2, 0.0, 0.0),
         "racket frame in the tip link's frame (its z axis is the blade normal, its +y axis "
         "points along the handle)",
-        unit="rad", lo=-math.pi, hi=math.pi, reset=True,
+        unit="rad",
+        lo=-math.pi,
+        hi=math.pi,
+        reset=True,
     )
     home: tuple[float, ...] = param(
         (0.0, 0.0, 0.0, -1.8, 0.0, 1.3, 0.5),
-        "home configuration of the arm's joints", unit="rad", lo=-6.3, hi=6.3, reset=True,
+        "home configuration of the arm's joints",
+        unit="rad",
+        lo=-6.3,
+        hi=6.3,
+        reset=True,
     )
 
 
@@ -175,12 +200,17 @@ class WorldParams:
         0.85,
         "α_world: restitution of ball–racket contacts (DART multiplies the two bodies' "
         "coefficients; the racket's is 1)",
-        lo=0.0, hi=1.0, step=0.01,
+        lo=0.0,
+        hi=1.0,
+        step=0.01,
     )
     ball_mass_kg: float = param(0.0027, "ball mass", unit="kg", lo=0.0005, hi=0.1, reset=True)
     ball_radius_m: float = param(0.02, "ball radius", unit="m", lo=0.005, hi=0.06, reset=True)
     drag_coefficient: float = param(
-        0.0, "quadratic air drag coefficient C_d on the balls (0 = off)", lo=0.0, hi=1.0,
+        0.0,
+        "quadratic air drag coefficient C_d on the balls (0 = off)",
+        lo=0.0,
+        hi=1.0,
         step=0.01,
     )
     air_density: float = param(1.2, "air density", unit="kg/m³", lo=0.0, hi=2.0)
@@ -191,16 +221,25 @@ class WorldParams:
         "fcl", "DART collision detector", choices=("fcl", "bullet", "dart", "ode"), reset=True
     )
     drop_height_m: float = param(
-        0.1, "a ball whose centre falls below this height is a drop", unit="m", lo=-1.0,
+        0.1,
+        "a ball whose centre falls below this height is a drop",
+        unit="m",
+        lo=-1.0,
         hi=1.5,
     )
     workspace_min: Vec3 = param(
-        (-0.5, -1.2, -1.0), "a ball leaving this box is a drop (lower corner)", unit="m",
-        lo=-5.0, hi=5.0,
+        (-0.5, -1.2, -1.0),
+        "a ball leaving this box is a drop (lower corner)",
+        unit="m",
+        lo=-5.0,
+        hi=5.0,
     )
     workspace_max: Vec3 = param(
-        (1.6, 1.2, 4.0), "a ball leaving this box is a drop (upper corner)", unit="m",
-        lo=-5.0, hi=5.0,
+        (1.6, 1.2, 4.0),
+        "a ball leaving this box is a drop (upper corner)",
+        unit="m",
+        lo=-5.0,
+        hi=5.0,
     )
 
 
@@ -208,14 +247,20 @@ class WorldParams:
 class BallParams:
     count: int = param(1, "number of balls in play", lo=0, hi=5, step=1)
     launch_height_m: float = param(
-        0.45, "a ball is introduced this far above the impact point it falls on", unit="m",
-        lo=0.05, hi=2.0,
+        0.45,
+        "a ball is introduced this far above the impact point it falls on",
+        unit="m",
+        lo=0.05,
+        hi=2.0,
     )
     first_arrival_s: float = param(
         0.6, "time of the first ball's first impact after a reset", unit="s", lo=0.35, hi=5.0
     )
     relaunch_delay_s: float = param(
-        0.5, "after a drop, wait this long before re-introducing the ball", unit="s", lo=0.0,
+        0.5,
+        "after a drop, wait this long before re-introducing the ball",
+        unit="s",
+        lo=0.0,
         hi=10.0,
     )
 
@@ -226,8 +271,12 @@ class VisionParams:
 
     rate_hz: float = param(200.0, "detection rate", unit="Hz", lo=10.0, hi=1000.0, step=10.0)
     noise_m: float = param(
-        0.002, "standard deviation of the detection noise per axis", unit="m", lo=0.0,
-        hi=0.02, step=0.0005,
+        0.002,
+        "standard deviation of the detection noise per axis",
+        unit="m",
+        lo=0.0,
+        hi=0.02,
+        step=0.0005,
     )
     latency_s: float = param(
         0.010, "delay between capture and delivery", unit="s", lo=0.0, hi=0.1, step=0.001
@@ -242,14 +291,24 @@ class ObserverParams:
     """One Kalman filter per ball on eq. (1)."""
 
     accel_noise: float = param(
-        0.5, "white acceleration noise of the filter's model", unit="m/s²", lo=0.0, hi=50.0,
+        0.5,
+        "white acceleration noise of the filter's model",
+        unit="m/s²",
+        lo=0.0,
+        hi=50.0,
     )
     measurement_noise_m: float = param(
-        0.002, "detection noise the filter assumes (per axis)", unit="m", lo=0.0001, hi=0.05,
+        0.002,
+        "detection noise the filter assumes (per axis)",
+        unit="m",
+        lo=0.0001,
+        hi=0.05,
         step=0.0005,
     )
     gate: float = param(
-        8.0, "association gate: Mahalanobis distance a detection may lie from a track", lo=1.0,
+        8.0,
+        "association gate: Mahalanobis distance a detection may lie from a track",
+        lo=1.0,
         hi=30.0,
     )
     impact: str = param(
@@ -271,7 +330,9 @@ class ObserverParams:
         0.08,
         "a detection outside the gate but this close to a track that got none restarts that "
         "track's velocity instead of starting a new track",
-        unit="m", lo=0.0, hi=0.5,
+        unit="m",
+        lo=0.0,
+        hi=0.5,
     )
     confirm_detections: int = param(
         3, "detections before a new track is used for planning", lo=1, hi=20, step=1
@@ -284,49 +345,77 @@ class ObserverParams:
 @dataclass(frozen=True)
 class PlannerParams:
     alpha: float = param(
-        0.85, "α of the impact model, eq. (3) (separate from world.alpha)", lo=0.0, hi=1.0,
+        0.85,
+        "α of the impact model, eq. (3) (separate from world.alpha)",
+        lo=0.0,
+        hi=1.0,
         step=0.01,
     )
     normal_law: str = param(
         "exact",
-        "racket normal: 'exact' from eq. (3) (n_r ∝ v_out − v_in) or the report's "
-        "heuristic 'eq4'",
+        "racket normal: 'exact' from eq. (3) (n_r ∝ v_out − v_in) or the report's heuristic 'eq4'",
         choices=("exact", "eq4"),
     )
     throw: str = param(
         "flight_time", "what fixes a throw's parabola", choices=("flight_time", "apex")
     )
     flight_time_s: float = param(
-        0.6, "flight time of a throw from racket to racket", unit="s", lo=0.25, hi=2.0,
+        0.6,
+        "flight time of a throw from racket to racket",
+        unit="s",
+        lo=0.25,
+        hi=2.0,
         step=0.01,
     )
     apex_height_m: float = param(
-        0.45, "apex height of a throw above the higher impact point (throw = 'apex')",
-        unit="m", lo=0.05, hi=3.0, step=0.01,
+        0.45,
+        "apex height of a throw above the higher impact point (throw = 'apex')",
+        unit="m",
+        lo=0.05,
+        hi=3.0,
+        step=0.01,
     )
     flight_time_adjust_s: float = param(
-        0.1, "how much a throw's flight time may change to keep hits at one racket apart",
-        unit="s", lo=0.0, hi=0.5,
+        0.1,
+        "how much a throw's flight time may change to keep hits at one racket apart",
+        unit="s",
+        lo=0.0,
+        hi=0.5,
     )
     swing_time_s: float = param(
-        0.1, "duration of the sinusoidal swing through the impact", unit="s", lo=0.02,
+        0.1,
+        "duration of the sinusoidal swing through the impact",
+        unit="s",
+        lo=0.02,
         hi=0.5,
     )
     min_hit_interval_s: float = param(
-        0.16, "shortest time a racket needs between two hits (swing + move)", unit="s",
-        lo=0.05, hi=2.0,
+        0.16,
+        "shortest time a racket needs between two hits (swing + move)",
+        unit="s",
+        lo=0.05,
+        hi=2.0,
     )
     racket_speed_max: float = param(
-        1.5, "fastest racket move the planner asks for between impact points", unit="m/s",
-        lo=0.1, hi=5.0,
+        1.5,
+        "fastest racket move the planner asks for between impact points",
+        unit="m/s",
+        lo=0.1,
+        hi=5.0,
     )
     max_tilt_deg: float = param(
-        30.0, "largest angle between a planned racket normal and the nominal direction",
-        unit="deg", lo=0.0, hi=80.0,
+        30.0,
+        "largest angle between a planned racket normal and the nominal direction",
+        unit="deg",
+        lo=0.0,
+        hi=80.0,
     )
     reach_m: float = param(
-        0.25, "an intercept farther than this from every nominal point of a racket is not "
-        "its to take", unit="m", lo=0.02, hi=1.0,
+        0.25,
+        "an intercept farther than this from every nominal point of a racket is not its to take",
+        unit="m",
+        lo=0.02,
+        hi=1.0,
     )
     left: tuple[ImpactPoint, ...] = param(
         (
@@ -351,7 +440,8 @@ class ControllerParams:
     """The QP of the report's §III-B, one per arm."""
 
     solver: str = param(
-        "daqp", "QP solver (through qpsolvers; osqp keeps its own warm-started workspace)",
+        "daqp",
+        "QP solver (through qpsolvers; osqp keeps its own warm-started workspace)",
         choices=("daqp", "osqp", "quadprog", "proxqp"),
     )
     k1: float = param(
@@ -369,22 +459,37 @@ class ControllerParams:
         0.01, "weight of the manipulability term ∂η₃/∂θᵀθ̇", lo=0.0, hi=10.0, step=0.001
     )
     joint_weights: tuple[float, ...] = param(
-        (0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01), "diagonal of Q", lo=1e-6, hi=10.0,
+        (0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01),
+        "diagonal of Q",
+        lo=1e-6,
+        hi=10.0,
     )
     joint_margin_rad: float = param(
-        0.1, "b₂ of the joint limits: distance kept from each position limit", unit="rad",
-        lo=0.0, hi=1.0,
+        0.1,
+        "b₂ of the joint limits: distance kept from each position limit",
+        unit="rad",
+        lo=0.0,
+        hi=1.0,
     )
     separation_m: float = param(
-        0.12, "b₂ of the separation task: smallest gap between the two rackets' blades and "
-        "wrists", unit="m", lo=0.0, hi=1.0,
+        0.12,
+        "b₂ of the separation task: smallest gap between the two rackets' blades and wrists",
+        unit="m",
+        lo=0.0,
+        hi=1.0,
     )
     racket_z_min_m: float = param(
-        0.2, "b₂ of the workspace task: lowest height of a blade centre", unit="m", lo=-1.0,
+        0.2,
+        "b₂ of the workspace task: lowest height of a blade centre",
+        unit="m",
+        lo=-1.0,
         hi=2.0,
     )
     velocity_scale: float = param(
-        1.0, "joint velocity bounds as a fraction of the URDF's limits", lo=0.05, hi=1.0,
+        1.0,
+        "joint velocity bounds as a fraction of the URDF's limits",
+        lo=0.05,
+        hi=1.0,
         step=0.05,
     )
 
@@ -433,7 +538,7 @@ def _format(obj: Any, indent: int) -> str:
     if isinstance(obj, dict):
         if not obj:
             return "{}"
-        items = [f'{pad}  {json.dumps(k)}: {_format(v, indent + 1)}' for k, v in obj.items()]
+        items = [f"{pad}  {json.dumps(k)}: {_format(v, indent + 1)}" for k, v in obj.items()]
         return "{\n" + ",\n".join(items) + f"\n{pad}}}"
     if isinstance(obj, list):
         if all(not isinstance(x, (dict, list)) for x in obj):
@@ -488,9 +593,7 @@ def _convert(key: str, tp: Any, value: Any, meta: Meta, default: Any) -> Any:
             length = len(args)
         if length is not None and len(value) != length:
             raise ParamError(key, f"expected {length} values, got {len(value)}")
-        return tuple(
-            _check_number(f"{key}.{i}", v, meta, item is int) for i, v in enumerate(value)
-        )
+        return tuple(_check_number(f"{key}.{i}", v, meta, item is int) for i, v in enumerate(value))
     if tp is bool:
         if not isinstance(value, bool):
             raise ParamError(key, f"expected true or false, got {value!r}")

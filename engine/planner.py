@@ -213,7 +213,9 @@ class ArmPlanner:
         return Reference(p, plan.normal * speed, plan.normal.copy(), np.zeros(3))
 
 
-def _blend(seg: _Segment, goal_p: np.ndarray, goal_n: np.ndarray, t_end: float, t: float) -> Reference:
+def _blend(
+    seg: _Segment, goal_p: np.ndarray, goal_n: np.ndarray, t_end: float, t: float
+) -> Reference:
     """Timed sinusoid from the segment start to a goal: s = (1 − cos πτ)/2."""
     T = t_end - seg.t0
     if T <= 1e-6:
@@ -392,7 +394,7 @@ class Planner:
             f_prev = previous.flight_time
             if abs(f_prev - F) <= adjust + 1e-9 and room(f_prev) >= 0.0:
                 return f_prev  # hysteresis: keep a choice that still works
-        candidates = F + np.linspace(-adjust, adjust, int(round(2 * adjust / 0.005)) + 1)
+        candidates = F + np.linspace(-adjust, adjust, round(2 * adjust / 0.005) + 1)
         candidates = candidates[candidates > 0.2]
         if len(candidates) == 0:
             return F

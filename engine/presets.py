@@ -12,7 +12,7 @@ import re
 import tempfile
 from pathlib import Path
 
-from .params import Params, ParamError, loads, to_json
+from .params import ParamError, Params, loads, to_json
 from .simulation import PROJECT_ROOT
 
 PRESET_DIR = PROJECT_ROOT / "presets"

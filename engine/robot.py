@@ -196,7 +196,10 @@ def load_arms(
                 f"{key}.home", f"has {len(arm.home)} values but the chain has {len(dofs)} joints"
             )
         racket_bn, blade = _add_racket(skel, tip, arm, racket, name)
-        dep = [racket_bn.getDependentGenCoordIndex(i) for i in range(racket_bn.getNumDependentGenCoords())]
+        dep = [
+            racket_bn.getDependentGenCoordIndex(i)
+            for i in range(racket_bn.getNumDependentGenCoords())
+        ]
         columns = np.array([dep.index(d) for d in dofs])
         for d in dofs:
             joint_of[d].setActuatorType(dart.dynamics.ActuatorType.VELOCITY)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .params import Params, ParamError, changed_keys, field_meta, with_value
+from .params import ParamError, Params, changed_keys, field_meta, with_value
 from .simulation import PROJECT_ROOT, Simulation, Snapshot
 from .world import check_params
 

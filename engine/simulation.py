@@ -189,7 +189,9 @@ class Simulation:
             self._infos[i] = info
             if not info.found:
                 self.metrics.qp_failures += 1
-                self.warning = f"t={t:.3f} s: {world.arms[i].name} arm QP failed ({info.message}); holding"
+                self.warning = (
+                    f"t={t:.3f} s: {world.arms[i].name} arm QP failed ({info.message}); holding"
+                )
             self.metrics.qp_ns.append(int(info.qp_seconds * 1e9))
             world.command(i, dq)
         t_control = time.perf_counter_ns()
@@ -203,7 +205,7 @@ class Simulation:
         m.control_ns.append(t_control - t_start)
         if len(m.tick_ns) > _TIMING_CAP:
             del m.tick_ns[: _TIMING_CAP // 2], m.control_ns[: _TIMING_CAP // 2]
-            del m.qp_ns[: _TIMING_CAP]
+            del m.qp_ns[:_TIMING_CAP]
 
     def _count(self, contacts: list[Contact]) -> None:
         t = self.world.time
@@ -243,7 +245,7 @@ class Simulation:
 
     def run(self, duration: float, progress=None) -> None:
         """Advance ``duration`` [s] of simulated time (``progress(fraction)`` now and then)."""
-        n = int(round(duration / self.world.dt))
+        n = round(duration / self.world.dt)
         t0 = time.perf_counter()
         every = max(n // 200, 1)
         for k in range(n):
@@ -259,7 +261,11 @@ class Simulation:
     def launch_ball(self) -> bool:
         """Put one more parked ball into the pattern (if the count allows one)."""
         for i in range(MAX_BALLS):
-            if not self.world.active[i] and i not in self.launcher.pending and i not in self._relaunch_at:
+            if (
+                not self.world.active[i]
+                and i not in self.launcher.pending
+                and i not in self._relaunch_at
+            ):
                 if i < self.launcher.count:
                     self.launcher.schedule_free_slot(self.world, i, self.time)
                     return True

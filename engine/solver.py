@@ -39,7 +39,9 @@ class QPSolver:
 
     def __init__(self, name: str) -> None:
         if name not in SOLVERS:
-            raise SolverUnavailable(f"unknown QP solver {name!r}; choose one of {', '.join(SOLVERS)}")
+            raise SolverUnavailable(
+                f"unknown QP solver {name!r}; choose one of {', '.join(SOLVERS)}"
+            )
         if name not in qpsolvers.available_solvers:
             raise SolverUnavailable(
                 f"QP solver {name!r} is not installed (pip install qpsolvers[{name}])"
@@ -58,7 +60,9 @@ class QPSolver:
             elif self.name == "daqp":
                 x = self._solve_daqp(problem)
             else:
-                initvals = self._x if self._x is not None and self._x.size == problem.q.size else None
+                initvals = (
+                    self._x if self._x is not None and self._x.size == problem.q.size else None
+                )
                 sol = qpsolvers.solve_problem(problem, solver=self.name, initvals=initvals)
                 x = sol.x if sol.found else None
         except Exception as e:  # a solver's own error is a failed solve, not a crash
@@ -104,24 +108,35 @@ class QPSolver:
             mask_C[: pb.A.shape[0] + pb.G.shape[0], :] |= _dense_columns(pb)
             mask_C[pb.A.shape[0] + pb.G.shape[0] :, :] |= np.eye(N, dtype=bool)
             self._mask_C = mask_C
-            self._mask_P = np.triu(np.ones((N, N), dtype=bool)) & ((pb.P != 0.0) | np.eye(N, dtype=bool))
+            self._mask_P = np.triu(np.ones((N, N), dtype=bool)) & (
+                (pb.P != 0.0) | np.eye(N, dtype=bool)
+            )
             P_pat = sp.csc_matrix(np.where(self._mask_P, 1.0, 0.0))
             C_pat = sp.csc_matrix(np.where(mask_C, 1.0, 0.0))
             self._P_idx = _csc_order(P_pat)
             self._C_idx = _csc_order(C_pat)
             solver = osqp.OSQP()
-            P_csc = sp.csc_matrix((np.triu(pb.P)[self._P_idx], P_pat.indices, P_pat.indptr), shape=(N, N))
+            P_csc = sp.csc_matrix(
+                (np.triu(pb.P)[self._P_idx], P_pat.indices, P_pat.indptr), shape=(N, N)
+            )
             C_csc = sp.csc_matrix((C[self._C_idx], C_pat.indices, C_pat.indptr), shape=C.shape)
             solver.setup(
-                P_csc, pb.q, C_csc, lo, hi, verbose=False, warm_starting=True, polishing=True,
-                eps_abs=1e-6, eps_rel=1e-6, max_iter=4000,
+                P_csc,
+                pb.q,
+                C_csc,
+                lo,
+                hi,
+                verbose=False,
+                warm_starting=True,
+                polishing=True,
+                eps_abs=1e-6,
+                eps_rel=1e-6,
+                max_iter=4000,
             )
             self._osqp = solver
             self._osqp_key = key
         else:
-            self._osqp.update(
-                q=pb.q, l=lo, u=hi, Px=np.triu(pb.P)[self._P_idx], Ax=C[self._C_idx]
-            )
+            self._osqp.update(q=pb.q, l=lo, u=hi, Px=np.triu(pb.P)[self._P_idx], Ax=C[self._C_idx])
             if self._x is not None:
                 self._osqp.warm_start(x=self._x)
         res = self._osqp.solve(raise_error=False)

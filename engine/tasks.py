@@ -201,9 +201,7 @@ class QPBuilder:
     overwritten by the next call.
     """
 
-    def __init__(
-        self, tasks: list[Task], limits: list[Limit], weights: Weights, n: int
-    ) -> None:
+    def __init__(self, tasks: list[Task], limits: list[Limit], weights: Weights, n: int) -> None:
         self.tasks = tasks
         self.limits = limits
         self.weights = weights
@@ -275,4 +273,6 @@ def build_qp(
     same problem). The controller uses a :class:`QPBuilder` to reuse its buffers."""
     builder = QPBuilder(tasks, limits, weights, state.q.size)
     pb = builder.build(state, ref, other)
-    return qpsolvers.Problem(*(np.copy(a) for a in (pb.P, pb.q, pb.G, pb.h, pb.A, pb.b, pb.lb, pb.ub))), builder.layout
+    return qpsolvers.Problem(
+        *(np.copy(a) for a in (pb.P, pb.q, pb.G, pb.h, pb.A, pb.b, pb.lb, pb.ub))
+    ), builder.layout

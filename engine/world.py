@@ -15,7 +15,7 @@ from pathlib import Path
 import dartpy as dart
 import numpy as np
 
-from .params import Params, ParamError
+from .params import ParamError, Params
 from .robot import DartArm, load_arms
 
 MAX_BALLS = 5

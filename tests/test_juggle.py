@@ -12,9 +12,20 @@ from engine.simulation import Simulation
 ROOT = Path(__file__).resolve().parent.parent
 TIMING_KEYS = {"wall_time_s", "real_time_factor", "tick_us", "control_us", "qp_us"}
 DESIGN_KEYS = {
-    "balls", "sim_time_s", "wall_time_s", "real_time_factor", "hits", "hits_per_arm", "drops",
-    "first_drop_s", "max_consecutive_hits", "tick_us", "qp_us", "qp_failures",
-    "impact_error_mm", "hit_interval_s",
+    "balls",
+    "sim_time_s",
+    "wall_time_s",
+    "real_time_factor",
+    "hits",
+    "hits_per_arm",
+    "drops",
+    "first_drop_s",
+    "max_consecutive_hits",
+    "tick_us",
+    "qp_us",
+    "qp_failures",
+    "impact_error_mm",
+    "hit_interval_s",
 }
 
 
@@ -48,9 +59,26 @@ def test_same_seed_same_result():
 
 def test_cli_run_prints_one_json_object_with_the_design_keys():
     r = subprocess.run(
-        [sys.executable, "-m", "engine.cli", "run", "--preset", "one_ball", "--duration", "2",
-         "--seed", "1", "--json", "--set", "controller.k1=35"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300, check=True,
+        [
+            sys.executable,
+            "-m",
+            "engine.cli",
+            "run",
+            "--preset",
+            "one_ball",
+            "--duration",
+            "2",
+            "--seed",
+            "1",
+            "--json",
+            "--set",
+            "controller.k1=35",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
     )
     summary = json.loads(r.stdout)  # exactly one object, nothing else on stdout
     assert DESIGN_KEYS <= set(summary)
@@ -62,9 +90,22 @@ def test_cli_run_prints_one_json_object_with_the_design_keys():
 
 def test_cli_run_refuses_a_bad_set_with_the_key():
     r = subprocess.run(
-        [sys.executable, "-m", "engine.cli", "run", "--preset", "one_ball", "--duration", "1",
-         "--set", "vision.latency_s=-1"],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "engine.cli",
+            "run",
+            "--preset",
+            "one_ball",
+            "--duration",
+            "1",
+            "--set",
+            "vision.latency_s=-1",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert r.returncode == 2
     assert "vision.latency_s" in r.stderr and r.stdout == ""

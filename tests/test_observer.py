@@ -43,7 +43,7 @@ def test_filter_estimate_beats_the_raw_detections():
     vision = VisionParams()
     obs = make_observer()
     est_err, det_err, vel_err = [], [], []
-    for t, fr in fly([(p0, v0)], 0.5, vision, obs):
+    for _t, fr in fly([(p0, v0)], 0.5, vision, obs):
         true_p, true_v = propagate(p0, v0, fr.t_capture)
         if fr.t_capture < 0.1 or len(fr.points) == 0:
             continue

@@ -10,8 +10,8 @@ import pytest
 
 from engine import presets
 from engine.params import (
-    Params,
     ParamError,
+    Params,
     field_meta,
     from_dict,
     leaves,

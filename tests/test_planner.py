@@ -1,5 +1,7 @@
 """The planner: hit plans from eqs. (1), (3), (4), the timed-sinusoid reference, and timing."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -118,7 +120,7 @@ def test_no_racket_is_given_two_hits_closer_than_it_can_move_between():
     for arm in sim.planner.arms:
         plans = arm.history
         assert len(plans) > 50
-        for p1, p2 in zip(plans, plans[1:], strict=False):
+        for p1, p2 in itertools.pairwise(plans):
             assert p2.t_hit - p1.t_hit >= move_time(pp, p1.ball_hit, p2.ball_hit) - 1e-9
 
 

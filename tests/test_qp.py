@@ -11,7 +11,15 @@ from engine.controller import ArmController
 from engine.params import ControllerParams, Params
 from engine.planner import Reference
 from engine.solver import QPSolver, SolverUnavailable
-from engine.tasks import JointLimits, NormalTask, PositionTask, Separation, Weights, Workspace, build_qp
+from engine.tasks import (
+    JointLimits,
+    NormalTask,
+    PositionTask,
+    Separation,
+    Weights,
+    Workspace,
+    build_qp,
+)
 from engine.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -160,10 +168,13 @@ def test_qp_keeps_joints_inside_position_and_velocity_limits(world):
     for offset, normal in cases:
         world.reset()
 
-        def ref(t, s, d=np.array(offset, float), n=np.array(normal, float)):
-            return Reference(home.p_racket + d, np.zeros(3), n, np.zeros(3))
-
-        qs, dqs, _, infos, ctrl = run_closed_loop(world, 0, ref, cp, 2.0)
+        goal = Reference(
+            home.p_racket + np.array(offset, float),
+            np.zeros(3),
+            np.array(normal, float),
+            np.zeros(3),
+        )
+        qs, dqs, _, _, ctrl = run_closed_loop(world, 0, lambda t, s, g=goal: g, cp, 2.0)
         assert ctrl.failures == 0
         assert np.all(qs >= arm.q_min), f"below a lower limit towards {offset}"
         assert np.all(qs <= arm.q_max), f"above an upper limit towards {offset}"

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from engine.params import ArmParams, Params, ParamError
+from engine.params import ArmParams, ParamError, Params
 from engine.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -16,11 +16,17 @@ def two_copies(params: Params) -> Params:
     """The same robot from two copies of the single-arm URDF."""
     r = params.robot
     left = replace(
-        r.left, urdf="static/panda_arm.urdf", base_link="panda_link0", tip_link="panda_flange",
+        r.left,
+        urdf="static/panda_arm.urdf",
+        base_link="panda_link0",
+        tip_link="panda_flange",
         mount_xyz=(0.0, 0.32, 0.0),
     )
     right = replace(
-        r.right, urdf="static/panda_arm.urdf", base_link="panda_link0", tip_link="panda_flange",
+        r.right,
+        urdf="static/panda_arm.urdf",
+        base_link="panda_link0",
+        tip_link="panda_flange",
         mount_xyz=(0.0, -0.32, 0.0),
     )
     return replace(params, robot=replace(r, left=left, right=right))

@@ -44,9 +44,9 @@ def test_parameters_from_other_threads_reach_the_engine(runner):
 
 def test_bad_value_is_refused_and_nothing_changes(runner):
     before = runner.params
-    with pytest.raises(ParamError, match="controller.k2"):
+    with pytest.raises(ParamError, match=r"controller\.k2"):
         runner.update("controller.k2", float("nan"))
-    with pytest.raises(ParamError, match="robot.left.tip_link"):
+    with pytest.raises(ParamError, match=r"robot\.left\.tip_link"):
         runner.update("robot.left.tip_link", "nowhere")
     assert runner.params == before
     assert runner.status().state == "running"

@@ -75,9 +75,7 @@ def link(name: str, shapes, mass: float, color: str) -> str:
     for kind, size, xyz, rpy in shapes:
         g = _geometry(kind, size)
         o = f'<origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/>'
-        out.append(
-            f'    <visual>{o}<geometry>{g}</geometry><material name="{color}"/></visual>'
-        )
+        out.append(f'    <visual>{o}<geometry>{g}</geometry><material name="{color}"/></visual>')
         out.append(f"    <collision>{o}<geometry>{g}</geometry></collision>")
     out.append("  </link>")
     return "\n".join(out)
