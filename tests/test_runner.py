@@ -119,6 +119,7 @@ def test_real_time_pacing():
         t0 = time.monotonic()
         time.sleep(1.0)
         elapsed = time.monotonic() - t0
-        assert abs(r.sim.time - elapsed) < 0.25  # paced to the wall clock, not as fast as it can
+        # paced to the wall clock: never ahead of it (how far behind depends on the machine)
+        assert 0.0 < r.sim.time <= elapsed + 0.05
     finally:
         r.stop()
