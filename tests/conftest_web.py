@@ -26,7 +26,7 @@ from viser import _messages
 
 from engine import presets
 from engine.runner import Runner
-from webapp.app import Dashboard
+from webapp.app import SNAPSHOT_HZ, Dashboard
 
 
 def free_port() -> int:
@@ -271,7 +271,7 @@ def serving(preset: str = "one_ball", *, preset_dir=None) -> Iterator[Served]:
     """An engine and its dashboard on a free port, running in real time."""
     params = presets.load(preset, preset_dir) if preset_dir else presets.load(preset)
     port = free_port()
-    runner = Runner(params, seed=0, snapshot_hz=30)
+    runner = Runner(params, seed=0, snapshot_hz=SNAPSHOT_HZ)
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     dashboard = Dashboard(server, runner, preset=preset, preset_dir=preset_dir)
     dashboard.start()

@@ -159,6 +159,20 @@ def test_dragging_an_impact_point_gizmo_changes_the_parameter_and_its_numbers(se
     )
 
 
+def test_the_scene_is_updated_30_to_60_times_a_second_while_someone_watches(served, client):
+    wait_for(lambda: served.dashboard.frames_drawn > 0)
+    n0, t0 = served.dashboard.frames_drawn, time.perf_counter()
+    time.sleep(2.0)
+    rate = (served.dashboard.frames_drawn - n0) / (time.perf_counter() - t0)
+    assert 30.0 <= rate <= 60.0
+    client.close()
+    wait_for(lambda: not served.server.get_clients())
+    time.sleep(0.2)
+    n1 = served.dashboard.frames_drawn
+    time.sleep(0.5)
+    assert served.dashboard.frames_drawn == n1  # nobody watching: nothing drawn
+
+
 # -- run controls and status --------------------------------------------------------------------
 
 

@@ -4,9 +4,9 @@
 
 The engine runs in its own thread (:class:`engine.runner.Runner`). GUI callbacks only record
 what the user asked (:class:`webapp.edits.Edits` applies it in order); one update loop
-thread draws each new snapshot inside ``server.atomic()`` at about 30 Hz and refreshes the
-status and plots a few times a second. Every browser tab sees the same server-side GUI and
-scene, so a change made in one shows in all.
+thread draws each new snapshot inside ``server.atomic()`` (about 40 a second, never more
+than 60) and refreshes the status and plots a few times a second. Every browser tab sees
+the same server-side GUI and scene, so a change made in one shows in all.
 """
 
 from __future__ import annotations
@@ -32,8 +32,11 @@ from .edits import Edits
 from .plots import Plots
 from .scene import SHADOWS, ImpactGizmos, SceneView
 
-FPS = 30.0
-"""scene updates per second"""
+SNAPSHOT_HZ = 45.0
+"""snapshots the engine takes per second (each is drawn once)"""
+MAX_FPS = 60.0
+"""at most this many scene updates per second"""
+POLL_S = 0.004
 STATUS_PERIOD_S = 0.25
 PLOT_PERIOD_S = 0.5
 
@@ -85,6 +88,8 @@ class Dashboard:
         self._stop = threading.Event()
         self._sync = threading.RLock()
         self._thread: threading.Thread | None = None
+        self.frames_drawn = 0
+        """scene updates sent so far"""
         self.messages: list[str] = []
         """every message shown to users, oldest first (for tests and logs)"""
 
@@ -96,8 +101,8 @@ class Dashboard:
         )
         server.scene.set_up_direction("+z")
         server.scene.configure_default_lights(enabled=True, cast_shadow=SHADOWS)
-        server.initial_camera.position = (2.0, 0.55, 0.95)
-        server.initial_camera.look_at = (0.3, 0.2, 0.5)
+        server.initial_camera.position = (1.75, 0.45, 1.0)
+        server.initial_camera.look_at = (0.35, 0.12, 0.55)
 
         shapes = runner.sim.visual_shapes()  # once, before the engine thread runs
         first = runner.snapshot()
@@ -117,8 +122,11 @@ class Dashboard:
         self.controls.build(runner.params)
         with tabs.add_tab("Presets", viser.Icon.FILE_DOWNLOAD):
             self._build_presets(preset)
-        with tabs.add_tab("Plots", viser.Icon.CHART_LINE):
+        self.plot_panel = gui.add_panel()
+        with self.plot_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = Plots(server)
+        self.plot_panel.dock_left()
+        self.plot_panel.set_width(330)
         runner.listeners.append(self._on_params)
 
     # -- GUI -----------------------------------------------------------------------------------
@@ -356,35 +364,30 @@ class Dashboard:
         self.edits.stop()
 
     def _loop(self) -> None:
-        period = 1.0 / FPS
+        """Draw every new snapshot (at most MAX_FPS a second); status and plots now and then."""
         last: Snapshot | None = None
-        last_status = last_plot = 0.0
-        next_frame = time.perf_counter()
+        last_draw = last_status = last_plot = 0.0
         while not self._stop.is_set():
             try:
                 now = time.perf_counter()
                 snap = self.runner.snapshot()
-                if snap is not None and snap is not last:
-                    last = snap
+                if snap is not None and snap is not last and now - last_draw >= 1.0 / MAX_FPS:
+                    last, last_draw = snap, now
                     self.plots.record(snap)
-                    if self.server.get_clients():
+                    if self.server.get_clients():  # nobody watching: draw nothing
                         with self._sync, self.server.atomic():
                             self.scene.draw(snap)
+                        self.frames_drawn += 1
                 if now - last_status >= STATUS_PERIOD_S:
                     last_status = now
                     self._show_status(self.runner.status(), snap)
                 if now - last_plot >= PLOT_PERIOD_S:
                     last_plot = now
                     self.plots.push()
-            except Exception:  # keep drawing; say what went wrong once per failure
+            except Exception:  # keep drawing; say what went wrong
                 print(f"dashboard: update loop error:\n{traceback.format_exc()}", file=sys.stderr)
                 time.sleep(0.5)
-            next_frame += period
-            delay = next_frame - time.perf_counter()
-            if delay < -period:  # fell behind: do not try to catch up
-                next_frame = time.perf_counter()
-            else:
-                time.sleep(max(delay, 0.0))
+            time.sleep(POLL_S)
 
     def _show_status(self, st: Status, snap: Snapshot | None) -> None:
         paused = st.state != "running"
@@ -437,7 +440,7 @@ def serve(
     except PortInUse as e:
         print(f"juggle serve: {e}", file=sys.stderr)
         return 1
-    runner = Runner(params, seed=seed, snapshot_hz=FPS)
+    runner = Runner(params, seed=seed, snapshot_hz=SNAPSHOT_HZ)
     server = viser.ViserServer(host=host, port=port, verbose=False)
     if server.get_port() != port:  # viser moved to another port: someone took ours meanwhile
         server.stop()

@@ -75,6 +75,7 @@ class Plots:
                 title=chart.title,
                 scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=True)},
                 legend=uplot.Legend(show=True),
+                axes=(uplot.Axis(), uplot.Axis(size=56)),
                 height=150,
             )
         self._last_sample = -np.inf
