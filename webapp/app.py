@@ -37,6 +37,9 @@ SNAPSHOT_HZ = 45.0
 MAX_FPS = 60.0
 """at most this many scene updates per second"""
 POLL_S = 0.004
+CAMERA_POSITION = (1.45, 0.55, 1.05)
+CAMERA_LOOK_AT = (0.35, 0.22, 0.6)
+"""in front of the robot, a little to the right: the rackets, the throws and their apex"""
 STATUS_PERIOD_S = 0.25
 PLOT_PERIOD_S = 0.5
 
@@ -101,8 +104,14 @@ class Dashboard:
         )
         server.scene.set_up_direction("+z")
         server.scene.configure_default_lights(enabled=True, cast_shadow=SHADOWS)
-        server.initial_camera.position = (1.75, 0.45, 1.0)
-        server.initial_camera.look_at = (0.35, 0.12, 0.55)
+        server.initial_camera.position = CAMERA_POSITION
+        server.initial_camera.look_at = CAMERA_LOOK_AT
+
+        @server.on_client_connect
+        def _(client: viser.ClientHandle) -> None:
+            # the initial camera alone sometimes loses a race in the client; say it again
+            client.camera.position = CAMERA_POSITION
+            client.camera.look_at = CAMERA_LOOK_AT
 
         shapes = runner.sim.visual_shapes()  # once, before the engine thread runs
         first = runner.snapshot()

@@ -25,6 +25,8 @@ class _Chart:
     labels: tuple[str, ...]
     strokes: tuple[str, ...]
     dashes: tuple[tuple[float, ...] | None, ...] | None = None
+    log: bool = False
+    """log y axis (for timings, whose rare spikes would flatten everything else)"""
     handle: Any = None
     x: deque = field(default_factory=deque)
     ys: list[deque] = field(default_factory=list)
@@ -56,7 +58,7 @@ class Plots:
                 ("#2f9e44", "#e03131", "#868e96"),
             ),
             "error": _Chart("Impact error [mm]", ("planned vs actual",), ("#7048e8",)),
-            "qp": _Chart("QP solve time [µs]", ("left", "right"), (LEFT, RIGHT)),
+            "qp": _Chart("QP solve time [µs]", ("left", "right"), (LEFT, RIGHT), log=True),
             "manip": _Chart("Manipulability √det(JJᵀ)", ("left", "right"), (LEFT, RIGHT)),
             "slack": _Chart(
                 "Slack norms",
@@ -73,9 +75,12 @@ class Plots:
                 data=tuple(np.zeros(1) for _ in range(len(chart.labels) + 1)),
                 series=_series(chart),
                 title=chart.title,
-                scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=True)},
+                scales={
+                    "x": uplot.Scale(time=False),
+                    "y": uplot.Scale(distr=3, log=10) if chart.log else uplot.Scale(auto=True),
+                },
                 legend=uplot.Legend(show=True),
-                axes=(uplot.Axis(), uplot.Axis(size=56)),
+                axes=(uplot.Axis(), uplot.Axis(size=60, ticks=uplot.Axis_Ticks(show=False))),
                 height=150,
             )
         self._last_sample = -np.inf
@@ -114,6 +119,9 @@ class Plots:
         chart.x.append(t)
         for y, v in zip(chart.ys, values, strict=True):
             y.append(float(v) if v is not None and np.isfinite(v) else 0.0)
+        if chart.log:  # a log axis cannot show 0 (no solve yet)
+            for y in chart.ys:
+                y[-1] = max(y[-1], 0.1)
         self._dirty = True
 
     def push(self) -> None:

@@ -276,17 +276,20 @@ class SceneView:
         self.balls: list[Any] = []
         self.grid: Any = None
         empty = np.zeros((1, 2, 3), np.float32)
+        # Per-vertex colours from the start: the viser client compiles a line's material for
+        # uniform or per-vertex colour when the node is created, and does not switch later.
+        black = np.zeros((1, 2, 3), np.uint8)
         self.predicted = scene.add_line_segments(
-            "/paths/predicted", empty, colors=(0, 0, 0), thickness=0.006, visible=False
+            "/paths/predicted", empty, colors=black, thickness=0.006, visible=False
         )
         self.planned = scene.add_line_segments(
-            "/paths/planned", empty, colors=(0, 0, 0), thickness=0.006, visible=False
+            "/paths/planned", empty, colors=black, thickness=0.006, visible=False
         )
         self.normals = scene.add_line_segments(
-            "/paths/normals", empty, colors=(0, 0, 0), thickness=0.004, visible=False
+            "/paths/normals", empty, colors=black, thickness=0.004, visible=False
         )
         self.trails = scene.add_line_segments(
-            "/trails", empty, colors=(0, 0, 0), thickness=0.004, visible=False
+            "/trails", empty, colors=black, thickness=0.004, visible=False
         )
         self.intercepts = [
             scene.add_icosphere(
