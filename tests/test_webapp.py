@@ -268,6 +268,29 @@ def test_uploading_a_good_file_loads_it(served, client, preset_dir):
     wait_for(lambda: client.value_of(count.uuid) == 2)
 
 
+def test_a_preset_with_more_impact_points_rebuilds_the_controls_and_gizmos(
+    served, client, preset_dir
+):
+    data = json.loads((preset_dir / "one_ball.json").read_text())
+    points = data["planner"]["left"]
+    points.append({"position": [0.75, 0.25, 0.45], "normal": [0.0, -0.27, 0.963]})
+    (preset_dir / "four_left.json").write_text(json.dumps(data))
+    upload = client.one(label="Upload JSON")
+    client.upload(upload.uuid, "four_left.json", (preset_dir / "four_left.json").read_bytes())
+    wait_for(lambda: len(served.runner.params.planner.left) == 4)
+    new = client.one(hint_starts="planner.left.3.position:")
+    assert tuple(new.value) == (0.75, 0.25, 0.45)
+    wait_for(lambda: "/impact_gizmos/left_3" in client.scene)
+    # and back: the extra point's controls and gizmo go away
+    client.set_value(client.one(label="preset").uuid, "one_ball")
+    client.click(client.one(label="Load").uuid)
+    wait_for(lambda: len(served.runner.params.planner.left) == 3)
+    wait_for(lambda: not client.find(hint_starts="planner.left.3.position:"))
+    wait_for(lambda: "/impact_gizmos/left_3" not in client.scene)
+    assert len(client.find(hint_starts="planner.left.2.position:")) == 1
+    wait_for(lambda: any("preset one_ball: loaded" in m for m in served.dashboard.messages))
+
+
 def test_download_gives_the_current_tuning_as_json(served, client):
     client.click(client.one(label="Download JSON").uuid)
     download = wait_for(lambda: next(iter(client.downloads.values()), None))

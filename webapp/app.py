@@ -11,6 +11,7 @@ the same server-side GUI and scene, so a change made in one shows in all.
 
 from __future__ import annotations
 
+import re
 import signal
 import socket
 import sys
@@ -62,6 +63,12 @@ def check_port(host: str, port: int) -> None:
                 f"port {port} is in use on {host} ({e.strerror}); stop the other server "
                 f"or choose another port with --port"
             ) from None
+
+
+def md_escape(text: str) -> str:
+    """``text`` shown literally in viser's markdown (no markup, no HTML)."""
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return re.sub(r"([\\`*_{}\[\]#|~])", r"\\\1", text)
 
 
 def _last_line(text: str) -> str:
@@ -327,10 +334,16 @@ class Dashboard:
         deadline = time.monotonic() + 30.0
         while runner.status().pending_reset and time.monotonic() < deadline:
             time.sleep(0.01)
-        time.sleep(0.05)  # the engine thread is now idle (paused): its world can be read
+        # The reset is applied; any snapshot taken from now on shows the rebuilt world. One
+        # more (idle) command makes the engine take one, then wait.
+        mark = runner.snapshot()
+        runner.pause()
+        while runner.snapshot() is mark and time.monotonic() < deadline:
+            time.sleep(0.01)
         snap = runner.snapshot()
-        if snap is not None:
-            with self.server.atomic():
+        if snap is not None and snap is not mark:
+            # the engine thread is idle (paused) with its new world: it can be read
+            with self._sync, self.server.atomic():
                 self.scene.rebuild(runner.sim.visual_shapes(), snap)
         if was_running:
             runner.resume()
@@ -339,10 +352,11 @@ class Dashboard:
 
     def _report(self, client: Any, text: str, error: bool) -> None:
         self.messages.append(text)
-        self.message.content = f"**⚠ {text}**" if error else text
+        shown = md_escape(text)
+        self.message.content = f"**⚠ {shown}**" if error else shown
         if error:
             print(f"dashboard: {text}", file=sys.stderr)
-        if client is not None:
+        if client is not None and client.client_id in self.server.get_clients():
             client.add_notification(
                 title="Refused" if error else "OK",
                 body=text,
@@ -427,9 +441,9 @@ class Dashboard:
         if st.pending_reset:
             rows.append(("waiting for reset", ", ".join(st.pending_reset)))
         if st.error:
-            rows.append(("**engine error**", _last_line(st.error).replace("|", "\\|")))
+            rows.append(("**engine error**", md_escape(_last_line(st.error))))
         elif snap is not None and snap.warning:
-            rows.append(("last warning", snap.warning.replace("|", "\\|")))
+            rows.append(("last warning", md_escape(snap.warning)))
         text = "| | |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows)
         if self.status.content != text:
             self.status.content = text

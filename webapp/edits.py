@@ -129,7 +129,12 @@ class Edits:
                 message = item.fn()
                 if message:
                     self.report(item.client, message, False)
-        except (ParamError, FileExistsError, OSError, UnicodeDecodeError) as e:
+        except ParamError as e:
+            if isinstance(item, _Set) and item.on_refused is not None:
+                item.on_refused()
+            where = f"{e.key}: " if e.key else ""
+            self.report(item.client, f"refused: {where}{e.message}", True)
+        except (FileExistsError, OSError, UnicodeDecodeError) as e:
             if isinstance(item, _Set) and item.on_refused is not None:
                 item.on_refused()
             self.report(item.client, f"refused: {e}", True)
