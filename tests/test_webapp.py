@@ -311,14 +311,11 @@ def test_a_reset_only_change_waits_for_reset_then_applies(served, client):
     wait_for(lambda: served.runner.status().state == "running")
 
     def blade_radii():  # the redrawn world's thin cylinders, as the tab received them
-        radii = []
-        for name, props in list(client.scene.items()):
-            if not name.startswith("/robot/") or props.get("vertices") is None:
-                continue
-            v = np.asarray(props["vertices"], dtype=float).reshape(-1, 3)
-            if np.ptp(v[:, 2]) < 0.01:
-                radii.append(float(np.abs(v[:, :2]).max()))
-        return radii
+        scales = client.scene.get("/robot/cylinder", {}).get("batched_scales")
+        if scales is None:
+            return []
+        xyz = np.asarray(scales, dtype=float).reshape(-1, 3)
+        return [r for r, _, h in xyz if h < 0.01]
 
     wait_for(lambda: blade_radii() and all(abs(r - 0.09) < 1e-6 for r in blade_radii()))
 

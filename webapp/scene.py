@@ -1,8 +1,10 @@
 """The 3D view: the DART world's own shapes, balls, parabolas, plans and impact-point gizmos.
 
-Each robot shape is one mesh with its size baked in, so a frame moves it with one pose
-update; the parabolas, planned throws, racket normals and trails are one line-segment node
-each, whose arrays are replaced in place. Nothing is created or removed per frame.
+The robot is one batched mesh per shape kind (box, cylinder, sphere; instances scaled to
+each shape), so a frame moves every link with a few messages; the parabolas, planned throws,
+racket normals and trails are one line-segment node each, whose arrays are replaced in
+place. Nothing is created or removed per frame. Toon shading, no shadow maps and pixel-wide
+lines keep a frame cheap for a browser that renders in software.
 """
 
 from __future__ import annotations
@@ -30,6 +32,11 @@ SHADOWS = False
 """shadow maps: pretty, but costly in a software-rendering browser"""
 MATERIAL = "toon5"
 """cheap to shade; 'standard' (PBR) halves the frame rate of a software-rendering browser"""
+
+
+def _linear(color: Sequence[float]) -> tuple[float, ...]:
+    """sRGB → linear: the client converts a material's colour, not per-instance colours."""
+    return tuple(float(c) ** 2.2 for c in color[:3])
 
 
 def _rgb255(color: Sequence[float]) -> tuple[int, int, int]:
@@ -163,7 +170,8 @@ class ImpactGizmos:
                     f"/impact_points/{side}_{j}/normal",
                     np.array([[[0, 0, 0], [0, 0, 0.12]]], np.float32),
                     colors=ARM_COLORS[a],
-                    thickness=0.005,
+                    thickness=3.0,
+                    thickness_units="screen",
                 )
                 scene.add_icosphere(
                     f"/impact_points/{side}_{j}/dot",
@@ -276,20 +284,36 @@ class SceneView:
         self.balls: list[Any] = []
         self.grid: Any = None
         empty = np.zeros((1, 2, 3), np.float32)
+        # Widths in pixels: world-unit lines get a second, blended pass in the viser client.
         # Per-vertex colours from the start: the viser client compiles a line's material for
         # uniform or per-vertex colour when the node is created, and does not switch later.
         black = np.zeros((1, 2, 3), np.uint8)
         self.predicted = scene.add_line_segments(
-            "/paths/predicted", empty, colors=black, thickness=0.006, visible=False
+            "/paths/predicted",
+            empty,
+            colors=black,
+            thickness=3.0,
+            visible=False,
+            thickness_units="screen",
         )
         self.planned = scene.add_line_segments(
-            "/paths/planned", empty, colors=black, thickness=0.006, visible=False
+            "/paths/planned",
+            empty,
+            colors=black,
+            thickness=3.0,
+            visible=False,
+            thickness_units="screen",
         )
         self.normals = scene.add_line_segments(
-            "/paths/normals", empty, colors=black, thickness=0.004, visible=False
+            "/paths/normals",
+            empty,
+            colors=black,
+            thickness=2.0,
+            visible=False,
+            thickness_units="screen",
         )
         self.trails = scene.add_line_segments(
-            "/trails", empty, colors=black, thickness=0.004, visible=False
+            "/trails", empty, colors=black, thickness=2.0, visible=False, thickness_units="screen"
         )
         self.intercepts = [
             scene.add_icosphere(
@@ -328,24 +352,33 @@ class SceneView:
             section_color=(120, 120, 120),
             shadow_opacity=0.0,
         )
-        # One mesh per shape, its size baked into the vertices: moving it is one pose update.
-        # (Batched instancing and PBR lighting cost far more in a software-rendering browser.)
+        # One batched mesh per shape kind: a frame moves the whole robot with a few messages.
         self.meshes = []
-        for i, shape in enumerate(robot):
-            v, f = _unit_mesh(shape.kind)
+        self._groups: list[tuple[np.ndarray, np.ndarray]] = []
+        for kind in ("box", "cylinder", "sphere"):
+            group = [s for s in robot if s.kind == kind]
+            if not group:
+                continue
+            v, f = _unit_mesh(kind)
+            n = len(group)
             self.meshes.append(
-                scene.add_mesh_simple(
-                    f"/robot/shape_{i}",
-                    v * np.asarray(_shape_scale(shape), np.float32),
+                scene.add_batched_meshes_simple(
+                    f"/robot/{kind}",
+                    v,
                     f,
-                    color=_rgb255(shape.color),
+                    batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+                    batched_positions=np.zeros((n, 3)),
+                    batched_scales=np.array([_shape_scale(s) for s in group]),
+                    batched_colors=np.array([_rgb255(_linear(s.color)) for s in group], np.uint8),
+                    lod="off",
                     material=MATERIAL,
                     cast_shadow=SHADOWS,
                     receive_shadow=SHADOWS,
                 )
             )
-        self._bodies = np.array([s.body for s in robot], dtype=int)
-        self._offsets = np.array([s.offset for s in robot], dtype=float).reshape(-1, 4, 4)
+            self._groups.append(
+                (np.array([s.body for s in group]), np.array([s.offset for s in group]))
+            )
 
         balls = sorted(
             (s for s in shapes if s.body >= self.ball_body0 and s.kind == "sphere"),
@@ -392,13 +425,10 @@ class SceneView:
 
     def draw(self, snap: Snapshot) -> None:
         T = np.asarray(snap.body_transforms, dtype=float)
-        if self.meshes:
-            W = T[self._bodies] @ self._offsets
-            positions = W[:, :3, 3]
-            wxyzs = wxyz_from_matrices(W[:, :3, :3])
-            for mesh, p, q in zip(self.meshes, positions, wxyzs, strict=True):
-                mesh.position = p
-                mesh.wxyz = q
+        for mesh, (bodies, offsets) in zip(self.meshes, self._groups, strict=True):
+            W = T[bodies] @ offsets
+            mesh.batched_positions = W[:, :3, 3].astype(np.float32)
+            mesh.batched_wxyzs = wxyz_from_matrices(W[:, :3, :3]).astype(np.float32)
         for ball, active, p in zip(self.balls, snap.ball_active, snap.ball_positions, strict=False):
             if active:
                 ball.position = p
