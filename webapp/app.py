@@ -37,7 +37,7 @@ SNAPSHOT_HZ = 45.0
 """snapshots the engine takes per second (each is drawn once)"""
 MAX_FPS = 60.0
 """at most this many scene updates per second"""
-POLL_S = 0.004
+POLL_S = 0.005
 CAMERA_POSITION = (1.45, 0.55, 1.05)
 CAMERA_LOOK_AT = (0.35, 0.22, 0.6)
 """in front of the robot, a little to the right: the rackets, the throws and their apex"""
@@ -153,11 +153,11 @@ class Dashboard:
         step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
         self.step_ticks = gui.add_number(
             "ticks per step",
-            10,
+            1,
             min=1,
             max=5000,
             step=1,
-            hint="world ticks (of world.dt_s each) advanced by one press of Step",
+            hint="world ticks (world.dt_s each) that one press of Step advances (it pauses first)",
         )
         reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
         launch = gui.add_button("Launch a ball", icon=viser.Icon.BALL_TENNIS)
