@@ -11,6 +11,7 @@ the same server-side GUI and scene, so a change made in one shows in all.
 
 from __future__ import annotations
 
+import errno
 import re
 import signal
 import socket
@@ -46,7 +47,7 @@ PLOT_PERIOD_S = 0.5
 
 
 class PortInUse(RuntimeError):
-    pass
+    """The dashboard cannot listen where it was asked to (the message says why)."""
 
 
 def check_port(host: str, port: int) -> None:
@@ -59,10 +60,16 @@ def check_port(host: str, port: int) -> None:
         try:
             s.bind((host, port))
         except OSError as e:
-            raise PortInUse(
-                f"port {port} is in use on {host} ({e.strerror}); stop the other server "
-                f"or choose another port with --port"
-            ) from None
+            if e.errno == errno.EADDRINUSE:
+                why = f"port {port} is in use on {host}: stop the other server or choose "
+                why += "another port with --port"
+            elif e.errno == errno.EACCES:
+                why = f"port {port} needs privileges to listen on: choose one above 1023"
+            elif e.errno == errno.EADDRNOTAVAIL:
+                why = f"{host} is not an address of this machine: use --host 127.0.0.1"
+            else:
+                why = f"cannot listen on {host}:{port}: {e.strerror or e}"
+            raise PortInUse(why) from None
 
 
 def md_escape(text: str) -> str:
@@ -122,7 +129,8 @@ class Dashboard:
 
         shapes = runner.sim.visual_shapes()  # once, before the engine thread runs
         first = runner.snapshot()
-        assert first is not None
+        if first is None:
+            raise RuntimeError("the runner has no snapshot yet (its simulation failed to start?)")
         self.scene = SceneView(server, shapes, first, runner.params)
         self.gizmos = ImpactGizmos(server, self.edits)
         self.gizmos.build(runner.params)
@@ -185,10 +193,15 @@ class Dashboard:
             )
         self.status = gui.add_markdown("")
 
+        def toggle() -> None:  # decided when applied, after any earlier request
+            if runner.status().state == "running":
+                runner.pause()
+            else:
+                runner.resume()
+
         @self.pause_button.on_click
         def _(event: Any) -> None:
-            paused = runner.status().state != "running"
-            edits.call(runner.resume if paused else runner.pause, client=event.client)
+            edits.call(toggle, client=event.client)
 
         @step.on_click
         def _(event: Any) -> None:
@@ -267,7 +280,9 @@ class Dashboard:
         def _(event: Any) -> None:
             if event.client is None:
                 return
-            name = self.save_name.value.strip() or "tuning"
+            name = self.save_name.value.strip()
+            if not presets.NAME_PATTERN.match(name):
+                name = "tuning"
             data = to_json(self.runner.params).encode("utf-8")
             event.client.send_file_download(f"{name}.json", data, save_immediately=True)
 
@@ -307,7 +322,7 @@ class Dashboard:
 
     def _confirm_overwrite(self, client: Any, name: str) -> None:
         with client.gui.add_modal(f"Overwrite preset {name}?") as modal:
-            client.gui.add_markdown(f"`presets/{name}.json` exists. Replace it?")
+            client.gui.add_markdown(f"`{self.preset_dir.name}/{name}.json` exists. Replace it?")
             yes = client.gui.add_button("Overwrite", color="red")
             no = client.gui.add_button("Cancel")
 
@@ -319,7 +334,7 @@ class Dashboard:
         @no.on_click
         def _(_: Any) -> None:
             modal.close()
-            self._report(client, f"kept presets/{name}.json as it was", False)
+            self._report(client, f"kept {self.preset_dir.name}/{name}.json as it was", False)
 
     def _reset(self) -> None:
         """Reset; if reset-only keys changed, redraw the rebuilt world's shapes too."""
