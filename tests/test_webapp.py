@@ -173,6 +173,32 @@ def test_the_scene_is_updated_30_to_60_times_a_second_while_someone_watches(serv
     assert served.dashboard.frames_drawn == n1  # nobody watching: nothing drawn
 
 
+def test_the_live_plots_exist_and_fill(served, client):
+    titles = {
+        "Hits and drops",
+        "Impact error [mm]",
+        "QP solve time [µs]",
+        "Manipulability √det(JJᵀ)",
+        "Slack norms",
+    }
+
+    def charts():
+        with client._lock:
+            return {
+                g.props.get("title"): g for g in client.gui.values() if g.type == "GuiUplotMessage"
+            }
+
+    assert titles <= set(charts())
+
+    def filled(title):
+        data = charts()[title].props.get("data")
+        return data is not None and len(np.asarray(data[0])) >= 2
+
+    for title in titles - {"Impact error [mm]"}:
+        wait_for(lambda t=title: filled(t), timeout=15)
+    wait_for(lambda: filled("Impact error [mm]"), timeout=30)  # needs a few hits
+
+
 # -- run controls and status --------------------------------------------------------------------
 
 
