@@ -38,7 +38,10 @@ SNAPSHOT_HZ = 45.0
 """snapshots the engine takes per second (each is drawn once)"""
 MAX_FPS = 60.0
 """at most this many scene updates per second"""
-POLL_S = 0.005
+POLL_S = 0.003
+"""how often to look for a snapshot once one is due [s]"""
+IDLE_POLL_S = 0.1
+"""how often to look while nobody is connected (plots still sample) [s]"""
 CAMERA_POSITION = (1.45, 0.55, 1.05)
 CAMERA_LOOK_AT = (0.35, 0.22, 0.6)
 """in front of the robot, a little to the right: the rackets, the throws and their apex"""
@@ -402,30 +405,40 @@ class Dashboard:
         self.edits.stop()
 
     def _loop(self) -> None:
-        """Draw every new snapshot (at most MAX_FPS a second); status and plots now and then."""
+        """Draw every new snapshot (at most MAX_FPS a second); status and plots now and then.
+
+        Each wake-up of this thread takes the GIL from the engine thread for a moment, so it
+        sleeps until the next snapshot is due rather than polling fast, and only ticks over
+        slowly while nobody is connected."""
         last: Snapshot | None = None
         last_draw = last_status = last_plot = 0.0
+        snapshot_period = 1.0 / SNAPSHOT_HZ
         while not self._stop.is_set():
+            wait = POLL_S
             try:
                 now = time.perf_counter()
+                watched = bool(self.server.get_clients())
                 snap = self.runner.snapshot()
                 if snap is not None and snap is not last and now - last_draw >= 1.0 / MAX_FPS:
                     last, last_draw = snap, now
                     self.plots.record(snap)
-                    if self.server.get_clients():  # nobody watching: draw nothing
+                    if watched:
                         with self._sync, self.server.atomic():
                             self.scene.draw(snap)
                         self.frames_drawn += 1
-                if now - last_status >= STATUS_PERIOD_S:
+                    wait = 0.75 * snapshot_period  # the next one is not due before
+                if watched and now - last_status >= STATUS_PERIOD_S:
                     last_status = now
                     self._show_status(self.runner.status(), snap)
-                if now - last_plot >= PLOT_PERIOD_S:
+                if watched and now - last_plot >= PLOT_PERIOD_S:
                     last_plot = now
                     self.plots.push()
+                if not watched:
+                    wait = IDLE_POLL_S
             except Exception:  # keep drawing; say what went wrong
                 print(f"dashboard: update loop error:\n{traceback.format_exc()}", file=sys.stderr)
-                time.sleep(0.5)
-            time.sleep(POLL_S)
+                wait = 0.5
+            self._stop.wait(wait)
 
     def _show_status(self, st: Status, snap: Snapshot | None) -> None:
         paused = st.state != "running"
