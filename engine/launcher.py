@@ -88,7 +88,9 @@ class Launcher:
         pts = self.points[side]
         return int(np.argmin(np.hypot(*(pts[:, :2] - p[:2]).T)))
 
-    def _expected_arrivals(self, world: World, t: float) -> list[list[tuple[float, int]]]:
+    def _expected_arrivals(
+        self, world: World, t: float, exclude: int | None = None
+    ) -> list[list[tuple[float, int]]]:
         """(time, lane) of the coming arrivals at each racket's impact height, of the balls in
         play and of those about to be released, over the next few cycles."""
         out: list[list[tuple[float, int]]] = [[], []]
@@ -99,12 +101,13 @@ class Launcher:
                 dt = descent_time(p, v, z[side])
                 if dt is None:
                     continue
-                q = p + v * dt
+                q = p + v * dt  # horizontal position where it descends
                 if abs(q[1] - self.points[side][:, 1].mean()) < 0.2:
                     self._add_cycle(out, side, t + dt, self._lane_of(side, q))
                     break
         for launch in self.pending.values():
-            self._add_cycle(out, launch.side, launch.t_arrival, self.lane(launch.ball))
+            if launch.ball != exclude:
+                self._add_cycle(out, launch.side, launch.t_arrival, self.lane(launch.ball))
         return out
 
     def _add_cycle(self, out, side: int, t_arr: float, lane: int) -> None:
@@ -112,31 +115,31 @@ class Launcher:
             out[side].append((t_arr + 2 * m * self.F, lane))
             out[1 - side].append((t_arr + (2 * m + 1) * self.F, lane))
 
+    def _room(self, expected: list[tuple[float, int]], side: int, ball: int, t_arr: float) -> float:
+        """Time to spare [s] if ``ball`` reaches racket ``side`` at ``t_arr``: the smallest gap
+        to another expected arrival there, minus what the racket needs between the two
+        (its move between the lanes, and at least 90 % of the pattern's even spacing 2F/N)."""
+        if not expected:
+            return math.inf
+        pts = self.points[side]
+        mine = pts[self.lane(ball)]
+        even = 0.9 * 2.0 * self.F / max(self.count, 1)
+        room = math.inf
+        for t_e, lane in expected:
+            need = max(move_time(self.params.planner, pts[min(lane, len(pts) - 1)], mine), even)
+            room = min(room, abs(t_e - t_arr) - need)
+        return room
+
     def schedule_free_slot(self, world: World, ball: int, t: float, delay: float = 0.0) -> None:
         """Schedule ``ball`` into the emptiest slot of the running pattern: the earliest
-        arrival that leaves each racket the time it needs to move between the impact points
-        (and is at least 90 % of the pattern's even spacing 2F/N from the others)."""
-        expected = self._expected_arrivals(world, t)
-        n = max(self.count, 1)
-        even = 0.9 * 2.0 * self.F / n
+        arrival with room to spare at its racket (see :meth:`_room`), else the roomiest."""
+        expected = self._expected_arrivals(world, t, exclude=ball)
         earliest = t + delay + self.fall_time + 0.05
         candidates = earliest + np.arange(0.0, 2.0 * self.F, 0.005)
         best = None
         for side in (0, 1):
-            pts = self.points[side]
-            mine = pts[self.lane(ball)]
-            if expected[side]:
-                times = np.array([e[0] for e in expected[side]])
-                need = np.array(
-                    [
-                        max(
-                            move_time(self.params.planner, pts[min(e[1], len(pts) - 1)], mine), even
-                        )
-                        for e in expected[side]
-                    ]
-                )
             for tc in candidates:
-                room = math.inf if not expected[side] else float(np.min(np.abs(times - tc) - need))
+                room = self._room(expected[side], side, ball, float(tc))
                 score = (room >= 0.0, -tc if room >= 0.0 else room)
                 if best is None or score > best[0]:
                     best = (score, side, tc)
@@ -150,6 +153,12 @@ class Launcher:
         released = []
         for ball, launch in list(self.pending.items()):
             if t + 1e-9 >= launch.t_drop:
+                # the pattern may have moved since the slot was chosen (throws are re-timed
+                # as they happen): release only into a slot that is still free
+                expected = self._expected_arrivals(world, t, exclude=ball)
+                if self._room(expected[launch.side], launch.side, ball, launch.t_arrival) < 0.0:
+                    self.schedule_free_slot(world, ball, t)  # a later slot, released then
+                    continue
                 world.place_ball(ball, launch.position, np.zeros(3))
                 del self.pending[ball]
                 released.append(ball)

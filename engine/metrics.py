@@ -16,6 +16,8 @@ class HitEvent:
     """ball centre at the contact [m]"""
     error: float | None
     """distance from the planned ball centre at impact [m] (None if the racket had no plan)"""
+    landing: float | None = None
+    """horizontal distance from where the previous throw of this ball was aimed [m]"""
 
 
 @dataclass
@@ -75,6 +77,7 @@ class Metrics:
             }
 
         errors = [h.error for h in self.hits if h.error is not None]
+        landings = [h.landing for h in self.hits if h.landing is not None]
         intervals = self.hit_intervals()
         flights = self.flight_times()
         F = float(np.median(flights)) if flights else None
@@ -95,6 +98,10 @@ class Metrics:
             "impact_error_mm": {
                 "median": round(float(np.median(errors)) * 1000, 3) if errors else None,
                 "p95": round(float(np.percentile(errors, 95)) * 1000, 3) if errors else None,
+            },
+            "landing_error_mm": {
+                "median": round(float(np.median(landings)) * 1000, 3) if landings else None,
+                "p95": round(float(np.percentile(landings, 95)) * 1000, 3) if landings else None,
             },
             "hit_interval_s": {
                 "median": round(float(np.median(intervals)), 4) if intervals else None,

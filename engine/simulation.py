@@ -130,6 +130,8 @@ class Simulation:
         self.warning = ""
         self._last_error_mm: float | None = None
         self._relaunch_at: dict[int, float] = {}
+        self._aimed: dict[int, tuple[int, np.ndarray]] = {}
+        """per ball: the racket its last throw was aimed at, and the point"""
         self.wall_time = 0.0
         for c in self.controllers:
             c.failures = 0
@@ -225,7 +227,13 @@ class Simulation:
                     break
             error = float(np.linalg.norm(pos - plan.ball_hit)) if plan is not None else None
             self._last_error_mm = error * 1000 if error is not None else None
-            self.metrics.hit(HitEvent(t, c.arm, c.ball, pos, error))
+            landing = None
+            aimed = self._aimed.pop(c.ball, None)
+            if aimed is not None and aimed[0] == c.arm:
+                landing = float(np.hypot(*(pos[:2] - aimed[1][:2])))
+            if plan is not None:
+                self._aimed[c.ball] = (1 - c.arm, plan.target)
+            self.metrics.hit(HitEvent(t, c.arm, c.ball, pos, error, landing))
 
     def _drops_and_launches(self) -> None:
         world = self.world
@@ -233,6 +241,7 @@ class Simulation:
         for i in np.flatnonzero(world.active):
             if world.out_of_play(i):
                 world.park_ball(i)
+                self._aimed.pop(i, None)
                 self.metrics.drop(t)
                 self.warning = f"t={t:.2f} s: ball {i} dropped"
                 self._relaunch_at[i] = t + self.params.balls.relaunch_delay_s

@@ -20,15 +20,15 @@ PRESETS: dict[str, dict] = {
     "three_ball_cascade": {"balls.count": 3},
     "five_balls": {
         "balls.count": 5,
-        "planner.flight_time_s": 0.75,
-        "balls.launch_height_m": 0.69,
+        "planner.flight_time_s": 0.8,
+        "balls.launch_height_m": 0.78,
         "planner.left": [
-            {"position": [x, 0.25, 0.45], "normal": [0.0, -0.22, 0.975]}
-            for x in (0.40, 0.475, 0.55, 0.625, 0.70)
+            {"position": [x, 0.25, 0.45], "normal": [0.0, -0.16, 0.987]}
+            for x in (0.38, 0.465, 0.55, 0.635, 0.72)
         ],
         "planner.right": [
-            {"position": [x, -0.25, 0.45], "normal": [0.0, 0.22, 0.975]}
-            for x in (0.40, 0.475, 0.55, 0.625, 0.70)
+            {"position": [x, -0.25, 0.45], "normal": [0.0, 0.16, 0.987]}
+            for x in (0.38, 0.465, 0.55, 0.635, 0.72)
         ],
     },
 }
