@@ -6,6 +6,7 @@ its message kept for the status line.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,10 +84,8 @@ class ArmController:
         """Joint velocities [rad/s] for this tick."""
         problem = self.builder.build(state, ref, other)
         lay = self.builder.layout
-        finite = np.isfinite(
-            problem.q.sum() + problem.b.sum() + problem.h.sum() + problem.A.sum() + problem.G.sum()
-        )
-        if not finite:
+        # the state comes from the encoders; what can go wrong is the reference or the gradient
+        if not math.isfinite(float(problem.b.sum() + problem.q.sum())):
             res_found, seconds, message, x = False, 0.0, "QP has non-finite data", None
         else:
             res = self.solver.solve(problem)

@@ -65,16 +65,24 @@ class RacketHistory:
         self.v[k] = state.v_racket
         self.i += 1
 
+    def _count_until(self, t: float) -> int:
+        """Logical index just past the last sample at or before ``t`` (binary search)."""
+        lo, hi = self.i - min(self.i, _HISTORY), self.i
+        times = self.t
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if times[mid % _HISTORY] <= t:
+                lo = mid + 1
+            else:
+                hi = mid
+        return lo
+
     def window(self, t0: float, t1: float) -> np.ndarray:
         """Indices (oldest first) of the samples in [last sample ≤ t0, t1]."""
-        n = min(self.i, _HISTORY)
-        if n == 0:
-            return np.zeros(0, dtype=int)
-        idx = (np.arange(self.i - n, self.i)) % _HISTORY
-        ts = self.t[idx]
-        first = max(int(np.searchsorted(ts, t0, side="right")) - 1, 0)
-        last = int(np.searchsorted(ts, t1, side="right"))
-        return idx[first:last]
+        oldest = self.i - min(self.i, _HISTORY)
+        first = max(self._count_until(t0) - 1, oldest)
+        last = self._count_until(t1)
+        return np.arange(first, last) % _HISTORY
 
 
 class Track:

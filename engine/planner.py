@@ -259,7 +259,11 @@ class Planner:
             np.array([_unit(pt.normal) for pt in params.left]),
             np.array([_unit(pt.normal) for pt in params.right]),
         ]
-        self._heights = [float(pts[:, 2].mean()) for pts in self._points]
+        # nominal points grouped by height: one descent computation per height
+        self._heights = []
+        for pts in self._points:
+            zs = np.unique(pts[:, 2])
+            self._heights.append([(float(z), np.flatnonzero(pts[:, 2] == z)) for z in zs])
 
     def reset(self) -> None:
         for a in self.arms:
@@ -274,18 +278,19 @@ class Planner:
     # -- prediction ----------------------------------------------------------------------------
 
     def _arrival(self, est: BallEstimate, arm: int) -> Arrival | None:
-        """Where and when ``est`` descends through racket ``arm``'s impact height."""
-        pts = self._points[arm]
+        """Where and when ``est`` descends through racket ``arm``'s impact height(s), at the
+        nominal point nearest to where it comes down."""
         best = None
-        for lane in range(len(pts)):
-            z = pts[lane, 2]
+        for z, lanes in self._heights[arm]:
             dt = flight.descent_time(est.p, est.v, z)
             if dt is None:
                 continue
             p, v = flight.propagate(est.p, est.v, dt)
-            dist = float(np.hypot(*(p[:2] - pts[lane, :2])))
-            if best is None or dist < best.distance:
-                best = Arrival(est.track, arm, est.t + dt, p, v, lane, dist)
+            d = self._points[arm][lanes, :2] - p[:2]
+            dist = np.sqrt((d * d).sum(axis=1))
+            k = int(np.argmin(dist))
+            if best is None or dist[k] < best.distance:
+                best = Arrival(est.track, arm, est.t + dt, p, v, int(lanes[k]), float(dist[k]))
         return best
 
     def predict_arrivals(self, estimates: list[BallEstimate]) -> list[Arrival]:

@@ -50,7 +50,6 @@ class QPSolver:
         self._x: np.ndarray | None = None
         self._osqp = None
         self._osqp_key: tuple | None = None
-        self._daqp_key: tuple | None = None
 
     def solve(self, problem: qpsolvers.Problem) -> QPResult:
         t0 = time.perf_counter()
@@ -77,20 +76,18 @@ class QPSolver:
     def _solve_daqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
         import daqp
 
-        m_ineq, m_eq = pb.G.shape[0], pb.A.shape[0]
-        key = (pb.q.size, m_ineq, m_eq)
-        if self._daqp_key != key:
-            self._sense = np.zeros(pb.q.size + m_ineq + m_eq, dtype=np.intc)
-            self._sense[pb.q.size + m_ineq :] = 5  # equality rows
-            self._no_lower = np.full(m_ineq, -1e30)
-            self._daqp_key = key
-        C = np.vstack((pb.G, pb.A))
-        upper = np.concatenate((pb.ub, pb.h, pb.b))
-        lower = np.concatenate((pb.lb, self._no_lower, pb.b))
+        stacked = getattr(pb, "C", None) is not None
+        if stacked:  # engine.tasks.StackedProblem: already in DAQP's form
+            C, upper, lower, sense = pb.C, pb.upper, pb.lower, pb.sense
+        else:
+            m_ineq, m_eq = pb.G.shape[0], pb.A.shape[0]
+            C = np.vstack((pb.G, pb.A))
+            upper = np.concatenate((pb.ub, pb.h, pb.b))
+            lower = np.concatenate((pb.lb, np.full(m_ineq, -1e30), pb.b))
+            sense = np.zeros(upper.size, dtype=np.intc)
+            sense[pb.q.size + m_ineq :] = 5  # equality rows
         start = self._x if self._x is not None and self._x.size == pb.q.size else None
-        x, _obj, exitflag, _info = daqp.solve(
-            pb.P, pb.q, C, upper, lower, self._sense, primal_start=start
-        )
+        x, _obj, exitflag, _info = daqp.solve(pb.P, pb.q, C, upper, lower, sense, primal_start=start)
         return x if exitflag > 0 else None
 
     def _solve_osqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:

@@ -12,6 +12,7 @@ side); each limit gives its rows (∂η₂/∂θ, η₂, b₂). :func:`build_qp`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,27 +118,26 @@ class Separation(Limit):
 
     def __init__(self, min_gap: float, blade_radius: float, wrist_radius: float = 0.06) -> None:
         self.min_gap = min_gap
-        radii = np.array((blade_radius, wrist_radius))
-        self._radii_sum = radii[:, None] + radii[None, :]
+        radii = (blade_radius, wrist_radius)
+        self._radii_sum = [[a + b for b in radii] for a in radii]
         self._value = np.zeros(1)
         self._bound = np.array([min_gap])
 
     def rows(self, state: ArmState, other: ArmState | None) -> LimitRows:
         if other is None:
             return LimitRows(np.zeros((1, state.q.size)), np.array([1e3]), np.array([0.0]))
-        mine = (state.p_racket, state.p_wrist)
-        theirs = (other.p_racket, other.p_wrist)
-        best = (np.inf, 0, None, 0.0)
+        mine = (state.p_racket.tolist(), state.p_wrist.tolist())
+        theirs = (other.p_racket.tolist(), other.p_wrist.tolist())
+        best = (math.inf, 0, 0, 1.0)
         for i in range(2):
             for j in range(2):
-                d = mine[i] - theirs[j]
-                centre = float(np.sqrt(d @ d))
-                gap = centre - self._radii_sum[i, j]
+                centre = math.dist(mine[i], theirs[j])
+                gap = centre - self._radii_sum[i][j]
                 if gap < best[0]:
-                    best = (gap, i, d, centre)
-        gap, i, d, centre = best
-        u = d / max(centre, 1e-9)
-        jac = (u @ (state.J[:3] if i == 0 else state.point_jacobian(mine[i])))[None, :]
+                    best = (gap, i, j, centre)
+        gap, i, j, centre = best
+        u = (np.array(mine[i]) - np.array(theirs[j])) / max(centre, 1e-9)
+        jac = (u @ (state.J[:3] if i == 0 else state.point_jacobian(state.p_wrist)))[None, :]
         self._value[0] = gap
         return LimitRows(jac, self._value, self._bound)
 
@@ -192,13 +192,26 @@ class QPLayout:
         return slice(self.n + self.n_eq, self.size)
 
 
+class StackedProblem(qpsolvers.Problem):
+    """A ``qpsolvers.Problem`` whose constraints also sit stacked the way DAQP takes them.
+
+    ``C = [G; A]`` with bounds ``lower ≤ (x, C x) ≤ upper``; ``G``, ``A``, ``h``, ``b``, ``lb``
+    and ``ub`` are views into these, so either form can be read without copying.
+    """
+
+    C: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    sense: np.ndarray
+    """DAQP's row kinds: 0 inequality, 5 equality"""
+
+
 class QPBuilder:
     """Assembles the QP of §III-B for fixed tasks, limits and weights.
 
     The parts that do not change between ticks (P, the slack identities, the velocity
     bounds' layout) are built once; each :meth:`build` only writes the rows that depend on
-    the arm's state. The returned problem's arrays are this builder's buffers: they are
-    overwritten by the next call.
+    the arm's state, into the same buffers, and returns the same problem object.
     """
 
     def __init__(self, tasks: list[Task], limits: list[Limit], weights: Weights, n: int) -> None:
@@ -214,22 +227,28 @@ class QPBuilder:
         P[lay.dq, lay.dq] = np.diag(2.0 * weights.joint)
         P[lay.nu1, lay.nu1] = 2.0 * weights.w1 * np.eye(n_eq)
         P[lay.nu2, lay.nu2] = 2.0 * weights.w2 * np.eye(n_ineq)
-        self.P = P
-        self.q = np.zeros(N)
         self.manipulability = 0.0
         """√det(JJᵀ) of the last build"""
-        self.A = np.zeros((n_eq, N))
-        self.A[:, lay.nu1] = np.eye(n_eq)
-        self.b = np.zeros(n_eq)
-        self.G = np.zeros((n_ineq, N))
+        C = np.zeros((n_ineq + n_eq, N))
+        self.G, self.A = C[:n_ineq], C[n_ineq:]
         self.G[:, lay.nu2] = -np.eye(n_ineq)
-        self.h = np.zeros(n_ineq)
-        self.lb = np.concatenate((np.zeros(n), np.full(n_eq, -np.inf), np.zeros(n_ineq)))
-        self.ub = np.concatenate((np.zeros(n), np.full(n_eq + n_ineq, np.inf)))
+        self.A[:, lay.nu1] = np.eye(n_eq)
+        upper = np.concatenate((np.zeros(n), np.full(n_eq + n_ineq, np.inf), np.zeros(n_ineq + n_eq)))
+        lower = np.concatenate(
+            (np.zeros(n), np.full(n_eq, -np.inf), np.zeros(n_ineq), np.full(n_ineq, -1e30), np.zeros(n_eq))
+        )
+        self.ub, self.h, self.b = upper[:N], upper[N : N + n_ineq], upper[N + n_ineq :]
+        self.lb, self._lower_b = lower[:N], lower[N + n_ineq :]
+        pb = StackedProblem(P, np.zeros(N), self.G, self.h, self.A, self.b, self.lb, self.ub)
+        pb.C, pb.upper, pb.lower = C, upper, lower
+        pb.sense = np.zeros(N + n_ineq + n_eq, dtype=np.intc)
+        pb.sense[N + n_ineq :] = 5
+        self.problem = pb
+        self.q = pb.q
 
     def build(
         self, state: ArmState, ref: Reference, other: ArmState | None = None
-    ) -> qpsolvers.Problem:
+    ) -> StackedProblem:
         """The QP for one arm at one instant.
 
         qpsolvers minimises ½xᵀPx + qᵀx, so P carries twice the report's quadratic weights.
@@ -240,25 +259,27 @@ class QPBuilder:
         # η₃ = −√det(JJᵀ): minimising ∂η₃/∂θᵀθ̇ moves towards higher manipulability
         self.manipulability, grad = manipulability_and_gradient(state.J)
         self.q[:n] = -w.manipulability * grad
+        A, b, G, h = self.A, self.b, self.G, self.h
         row = 0
         for task in self.tasks:
             r = task.rows(state, ref)
             m = task.dim
-            self.A[row : row + m, :n] = r.jacobian
-            self.b[row : row + m] = r.target
+            A[row : row + m, :n] = r.jacobian
+            b[row : row + m] = r.target
             row += m
+        self._lower_b[:] = b
         # ∂η₂/∂θᵀθ̇ + ν₂ ≥ −k₂(η₂ − b₂)  ⇔  −∂η₂/∂θᵀθ̇ − ν₂ ≤ k₂(η₂ − b₂)
         row = 0
         for lim in self.limits:
             r = lim.rows(state, other)
             m = lim.dim
-            self.G[row : row + m, :n] = -r.jacobian
-            self.h[row : row + m] = w.k2 * (r.value - r.bound)
+            G[row : row + m, :n] = -r.jacobian
+            h[row : row + m] = w.k2 * (r.value - r.bound)
             row += m
         vmax = w.velocity_scale * state.dq_max
         self.lb[:n] = -vmax
         self.ub[:n] = vmax
-        return qpsolvers.Problem(self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub)
+        return self.problem
 
 
 def build_qp(
@@ -270,9 +291,6 @@ def build_qp(
     other: ArmState | None = None,
 ) -> tuple[qpsolvers.Problem, QPLayout]:
     """The QP of §III-B for one arm at one instant, as a fresh problem (pure: same inputs,
-    same problem). The controller uses a :class:`QPBuilder` to reuse its buffers."""
+    same problem). The controller keeps one :class:`QPBuilder` and reuses its buffers."""
     builder = QPBuilder(tasks, limits, weights, state.q.size)
-    pb = builder.build(state, ref, other)
-    return qpsolvers.Problem(
-        *(np.copy(a) for a in (pb.P, pb.q, pb.G, pb.h, pb.A, pb.b, pb.lb, pb.ub))
-    ), builder.layout
+    return builder.build(state, ref, other), builder.layout

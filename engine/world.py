@@ -118,8 +118,7 @@ class World:
         area = math.pi * wp.ball_radius_m**2
         self._drag_k = 0.5 * wp.air_density * wp.drag_coefficient * area
         self.drop_height = wp.drop_height_m
-        self.box_min = np.array(wp.workspace_min)
-        self.box_max = np.array(wp.workspace_max)
+        self._box = (tuple(wp.workspace_min), tuple(wp.workspace_max))
 
     def reset(self) -> None:
         self.world.setTime(0.0)
@@ -156,8 +155,9 @@ class World:
 
     def out_of_play(self, i: int) -> bool:
         """Whether active ball ``i`` has fallen below the rackets or left the workspace."""
-        p = self.ball_position(i)
-        return bool(p[2] < self.drop_height or (p < self.box_min).any() or (p > self.box_max).any())
+        x, y, z = self.balls[i].getPositions()[3:].tolist()
+        (x0, y0, z0), (x1, y1, z1) = self._box
+        return z < self.drop_height or not (x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1)
 
     # -- stepping ------------------------------------------------------------------------------
 

@@ -31,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 from engine import presets  # noqa: E402
 from engine.simulation import Simulation  # noqa: E402
 from engine.solver import QPSolver  # noqa: E402
+from engine.tasks import build_qp  # noqa: E402
 
 
 def machine() -> str:
@@ -54,12 +55,10 @@ def sample_problems(n: int) -> list:
         sim.step()
         if sim.metrics.ticks % 7 == 0:
             refs = sim.planner.references(sim.time)
-            pb = ctrl.builder.build(sim.states[0], refs[0], sim.states[1])
-            problems.append(
-                qpsolvers.Problem(
-                    *(np.copy(a) for a in (pb.P, pb.q, pb.G, pb.h, pb.A, pb.b, pb.lb, pb.ub))
-                )
+            pb, _ = build_qp(
+                ctrl.tasks, ctrl.limits, sim.states[0], refs[0], ctrl.weights, sim.states[1]
             )
+            problems.append(pb)
     return problems
 
 
