@@ -52,6 +52,7 @@ class Runner:
         self._params = params
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
+        self._edit_lock = threading.RLock()
         self._commands: deque[tuple[str, Any]] = deque()
         self._paused = False
         self._speed = speed
@@ -124,13 +125,16 @@ class Runner:
 
     def update(self, key: str, value: Any) -> list[str]:
         """Set one dotted key; returns the keys that wait for a reset (raises ParamError)."""
-        return self.set_params(with_value(self._params, key, value))
+        with self._edit_lock:  # read, modify and write the tree as one step
+            return self._adopt(with_value(self._params, key, value))
 
     def set_params(self, params: Params) -> list[str]:
         """Adopt a whole validated tree (a preset); returns the keys that wait for a reset."""
-        with self._lock:
-            current = self._params
-        changed = changed_keys(current, params)
+        with self._edit_lock:
+            return self._adopt(params)
+
+    def _adopt(self, params: Params) -> list[str]:
+        changed = changed_keys(self._params, params)
         needs_reset = [k for k in changed if field_meta(k).reset]
         if needs_reset:
             check_params(params, self.root)  # a robot that cannot load is refused now

@@ -42,6 +42,21 @@ class ArmView:
 
 
 @dataclass
+class VisualShape:
+    """A drawable shape fixed to one of the world's bodies (static description)."""
+
+    body: int
+    """index into Snapshot.body_transforms"""
+    kind: str
+    """'box', 'cylinder' or 'sphere'"""
+    size: tuple[float, ...]
+    """box: (x, y, z); cylinder: (radius, height); sphere: (radius,)"""
+    offset: np.ndarray
+    """4×4 transform of the shape in its body's frame"""
+    color: tuple[float, float, float]
+
+
+@dataclass
 class Snapshot:
     """Everything the dashboard draws, copied out of the engine at one instant."""
 
@@ -60,22 +75,11 @@ class Snapshot:
     last_impact_error_mm: float | None
     warning: str
     pattern_flight_time: float
+    world_version: int
+    """changes whenever the world is rebuilt (its bodies and shapes may differ)"""
+    shapes: list[VisualShape]
+    """the drawable shapes of this world (the same list while the world is the same)"""
     extra: dict = field(default_factory=dict)
-
-
-@dataclass
-class VisualShape:
-    """A drawable shape fixed to one of the world's bodies (static description)."""
-
-    body: int
-    """index into Snapshot.body_transforms"""
-    kind: str
-    """'box', 'cylinder' or 'sphere'"""
-    size: tuple[float, ...]
-    """box: (x, y, z); cylinder: (radius, height); sphere: (radius,)"""
-    offset: np.ndarray
-    """4×4 transform of the shape in its body's frame"""
-    color: tuple[float, float, float]
 
 
 class Simulation:
@@ -83,6 +87,7 @@ class Simulation:
         self.root = root
         self.seed = seed
         self.params = params
+        self.world_version = 0
         self._build(params)
         self.reset()
 
@@ -113,6 +118,8 @@ class Simulation:
             for skel in self.world.skeletons + self.world.balls
             for j in range(skel.getNumBodyNodes())
         ]
+        self.world_version += 1
+        self.shapes = self._visual_shapes()
 
     def reset(self) -> None:
         """Back to t = 0: arms at home, balls parked and scheduled, counters cleared."""
@@ -302,8 +309,10 @@ class Simulation:
         return out
 
     def visual_shapes(self) -> list[VisualShape]:
-        import dartpy as dart  # noqa: F401  (types below)
+        """The drawable shapes of the current world (also in every snapshot)."""
+        return self.shapes
 
+    def _visual_shapes(self) -> list[VisualShape]:
         shapes = []
         for b, body in enumerate(self._bodies):
             for sn in body.getShapeNodes():
@@ -365,6 +374,8 @@ class Simulation:
             last_impact_error_mm=self._last_error_mm,
             warning=self.warning,
             pattern_flight_time=pattern_flight_time(self.params.planner),
+            world_version=self.world_version,
+            shapes=self.shapes,
         )
 
 

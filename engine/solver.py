@@ -80,14 +80,16 @@ class QPSolver:
         if stacked:  # engine.tasks.StackedProblem: already in DAQP's form
             C, upper, lower, sense = pb.C, pb.upper, pb.lower, pb.sense
         else:
-            m_ineq, m_eq = pb.G.shape[0], pb.A.shape[0]
+            m_ineq = pb.G.shape[0]
             C = np.vstack((pb.G, pb.A))
             upper = np.concatenate((pb.ub, pb.h, pb.b))
             lower = np.concatenate((pb.lb, np.full(m_ineq, -1e30), pb.b))
             sense = np.zeros(upper.size, dtype=np.intc)
             sense[pb.q.size + m_ineq :] = 5  # equality rows
         start = self._x if self._x is not None and self._x.size == pb.q.size else None
-        x, _obj, exitflag, _info = daqp.solve(pb.P, pb.q, C, upper, lower, sense, primal_start=start)
+        x, _obj, exitflag, _info = daqp.solve(
+            pb.P, pb.q, C, upper, lower, sense, primal_start=start
+        )
         return x if exitflag > 0 else None
 
     def _solve_osqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:

@@ -233,9 +233,17 @@ class QPBuilder:
         self.G, self.A = C[:n_ineq], C[n_ineq:]
         self.G[:, lay.nu2] = -np.eye(n_ineq)
         self.A[:, lay.nu1] = np.eye(n_eq)
-        upper = np.concatenate((np.zeros(n), np.full(n_eq + n_ineq, np.inf), np.zeros(n_ineq + n_eq)))
+        upper = np.concatenate(
+            (np.zeros(n), np.full(n_eq + n_ineq, np.inf), np.zeros(n_ineq + n_eq))
+        )
         lower = np.concatenate(
-            (np.zeros(n), np.full(n_eq, -np.inf), np.zeros(n_ineq), np.full(n_ineq, -1e30), np.zeros(n_eq))
+            (
+                np.zeros(n),
+                np.full(n_eq, -np.inf),
+                np.zeros(n_ineq),
+                np.full(n_ineq, -1e30),
+                np.zeros(n_eq),
+            )
         )
         self.ub, self.h, self.b = upper[:N], upper[N : N + n_ineq], upper[N + n_ineq :]
         self.lb, self._lower_b = lower[:N], lower[N + n_ineq :]

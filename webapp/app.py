@@ -130,11 +130,11 @@ class Dashboard:
             client.camera.position = CAMERA_POSITION
             client.camera.look_at = CAMERA_LOOK_AT
 
-        shapes = runner.sim.visual_shapes()  # once, before the engine thread runs
         first = runner.snapshot()
         if first is None:
             raise RuntimeError("the runner has no snapshot yet (its simulation failed to start?)")
-        self.scene = SceneView(server, shapes, first, runner.params)
+        self.scene = SceneView(server, first.shapes, first, runner.params)
+        self._world_version = first.world_version
         self.gizmos = ImpactGizmos(server, self.edits)
         self.gizmos.build(runner.params)
 
@@ -340,31 +340,9 @@ class Dashboard:
             self._report(client, f"kept {self.preset_dir.name}/{name}.json as it was", False)
 
     def _reset(self) -> None:
-        """Reset; if reset-only keys changed, redraw the rebuilt world's shapes too."""
-        runner = self.runner
-        status = runner.status()
-        if not status.pending_reset:
-            runner.reset()
-            return
-        was_running = status.state == "running"
-        runner.pause()
-        runner.reset()
-        deadline = time.monotonic() + 30.0
-        while runner.status().pending_reset and time.monotonic() < deadline:
-            time.sleep(0.01)
-        # The reset is applied; any snapshot taken from now on shows the rebuilt world. One
-        # more (idle) command makes the engine take one, then wait.
-        mark = runner.snapshot()
-        runner.pause()
-        while runner.snapshot() is mark and time.monotonic() < deadline:
-            time.sleep(0.01)
-        snap = runner.snapshot()
-        if snap is not None and snap is not mark:
-            # the engine thread is idle (paused) with its new world: it can be read
-            with self._sync, self.server.atomic():
-                self.scene.rebuild(runner.sim.visual_shapes(), snap)
-        if was_running:
-            runner.resume()
+        """Reset. A reset that rebuilds the world (reset-only keys changed) shows up as a new
+        ``world_version`` in the snapshots; the update loop redraws the shapes then."""
+        self.runner.reset()
 
     # -- reporting and syncing -----------------------------------------------------------------
 
@@ -422,6 +400,10 @@ class Dashboard:
                 if snap is not None and snap is not last and now - last_draw >= 1.0 / MAX_FPS:
                     last, last_draw = snap, now
                     self.plots.record(snap)
+                    if snap.world_version != self._world_version:  # a rebuilt world
+                        with self._sync, self.server.atomic():
+                            self.scene.rebuild(snap.shapes, snap)
+                        self._world_version = snap.world_version
                     if watched:
                         with self._sync, self.server.atomic():
                             self.scene.draw(snap)

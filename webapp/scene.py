@@ -264,7 +264,7 @@ def _point(params: Params, key: str) -> ImpactPoint:
 
 
 class SceneView:
-    """Draws snapshots. Build once from ``Simulation.visual_shapes()``; call :meth:`draw`
+    """Draws snapshots. Build once from a snapshot's ``shapes``; call :meth:`draw`
     inside ``server.atomic()`` from the update loop."""
 
     def __init__(
