@@ -109,3 +109,11 @@ def test_cli_run_refuses_a_bad_set_with_the_key():
     )
     assert r.returncode == 2
     assert "vision.latency_s" in r.stderr and r.stdout == ""
+
+
+def test_osqp_drives_the_arms_as_well():
+    daqp = run("one_ball", 4.0, seed=2)
+    osqp = run("one_ball", 4.0, seed=2, controller__solver="osqp")
+    assert osqp["qp_failures"] == 0
+    assert osqp["hits"] == daqp["hits"] >= 5
+    assert osqp["drops"] == 0
