@@ -30,6 +30,7 @@ from .params import ObserverParams
 
 _H = np.hstack((np.eye(3), np.zeros((3, 3))))
 _HISTORY = 512
+_ALPHA_SETTLE_S = 0.08
 
 
 @dataclass
@@ -98,6 +99,9 @@ class Track:
         self.t_seen = t
         self.updates = 1
         self.t_impact: float | None = None
+        self.alpha_probe: tuple | None = None
+        """(t, normal, ball and racket normal speeds before, updates then) of the last
+        modelled impact, until the detections after it have measured its α"""
 
 
 class Observer:
@@ -112,17 +116,21 @@ class Observer:
         blade_radius: float,
         blade_half_thickness: float,
         n_arms: int = 2,
+        learning_rate: float = 0.0,
     ) -> None:
         self.ball_radius = ball_radius
         self.blade_radius = blade_radius
         self.contact_offset = ball_radius + blade_half_thickness
         self.n_arms = n_arms
-        self.configure(params, alpha)
+        self.configure(params, alpha, learning_rate)
         self.reset()
 
-    def configure(self, params: ObserverParams, alpha: float) -> None:
+    def configure(self, params: ObserverParams, alpha: float, learning_rate: float = 0.0) -> None:
         self.params = params
-        self.alpha = alpha
+        if alpha != getattr(self, "_alpha_param", None) or learning_rate == 0.0:
+            self.alpha = alpha  # a new model α (or no learning): start from it
+        self._alpha_param = alpha
+        self.learning_rate = learning_rate
         self._R = np.eye(3) * params.measurement_noise_m**2
         self._cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -133,6 +141,8 @@ class Observer:
         self.frames = 0
         self.impacts_modelled = 0
         self.recoveries = 0
+        self.alpha = self._alpha_param
+        self.alpha_measured: list[float] = []
 
     # -- model ---------------------------------------------------------------------------------
 
@@ -211,6 +221,7 @@ class Observer:
                 )
                 track.t = t_hit
                 track.t_impact = t_hit
+                track.alpha_probe = (t_hit, n, float(vel @ n), float(v_racket @ n), track.updates)
                 self.impacts_modelled += 1
         self._predict(kf, t1 - track.t)
         track.t = t1
@@ -283,6 +294,29 @@ class Observer:
             self._next_id += 1
         self.tracks = [tr for tr in self.tracks if t_capture - tr.t_seen <= p.timeout_s]
         self._merge_duplicates()
+        self._measure_alpha(t_capture)
+
+    def _measure_alpha(self, t: float) -> None:
+        """The α of each modelled impact, once detections have settled the velocity after it.
+
+        From eq. (2): α = −(ḃ'_n − v_n)/(ḃ_n − v_n), with ḃ'_n the filter's velocity 80 ms
+        later taken back to the impact by eq. (1). With ``learning_rate`` > 0 the model's α
+        follows these measurements (an exponential average); the planner uses it too."""
+        for tr in self.tracks:
+            probe = tr.alpha_probe
+            if probe is None or t - probe[0] < _ALPHA_SETTLE_S:
+                continue
+            tr.alpha_probe = None
+            t_hit, n, b_n, v_n, updates = probe
+            if tr.updates - updates < 8 or tr.t_impact != t_hit or v_n - b_n < 1.0:
+                continue  # too few detections since, another impact, or a graze
+            after = float((tr.kf.x[3:] - GRAVITY * (tr.t - t_hit)) @ n)
+            alpha = -(after - v_n) / (b_n - v_n)
+            if not 0.1 < alpha < 1.3:
+                continue
+            self.alpha_measured.append(alpha)
+            if self.learning_rate > 0.0:
+                self.alpha += self.learning_rate * (min(alpha, 1.0) - self.alpha)
 
     def _merge_duplicates(self) -> None:
         """Two tracks on one ball (same place, same velocity): keep the older."""

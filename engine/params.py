@@ -351,6 +351,14 @@ class PlannerParams:
         hi=1.0,
         step=0.01,
     )
+    alpha_learning_rate: float = param(
+        0.0,
+        "0: α stays as set; > 0: the model's α follows the α the observer measures at each "
+        "impact (weight of one measurement)",
+        lo=0.0,
+        hi=1.0,
+        step=0.05,
+    )
     normal_law: str = param(
         "exact",
         "racket normal: 'exact' from eq. (3) (n_r ∝ v_out − v_in) or the report's heuristic 'eq4'",

@@ -246,6 +246,8 @@ class Planner:
 
     def configure(self, params: PlannerParams, ball_count: int) -> None:
         self.params = params
+        self.alpha = params.alpha
+        """α of eq. (3) used for the plans (the observer's, when it learns α)"""
         self.ball_count = max(ball_count, 1)
         self.arms[0].points = params.left
         self.arms[1].points = params.right
@@ -339,7 +341,7 @@ class Planner:
         n, limited = impact.limit_tilt(
             n, self._normals[arr.arm][arr.lane], math.radians(pp.max_tilt_deg)
         )
-        vn = impact.racket_normal_speed(arr.v, v_out, n, pp.alpha)
+        vn = impact.racket_normal_speed(arr.v, v_out, n, self.alpha)
         return HitPlan(
             arm=arr.arm,
             track=arr.track,

@@ -103,6 +103,7 @@ class Simulation:
         self.observer = Observer(
             params.observer,
             alpha=params.planner.alpha,
+            learning_rate=params.planner.alpha_learning_rate,
             ball_radius=params.world.ball_radius_m,
             blade_radius=rp.blade_radius_m,
             blade_half_thickness=rp.blade_thickness_m / 2,
@@ -153,7 +154,9 @@ class Simulation:
         self.params = params
         self.world.configure(params)
         self.camera.configure(params.vision)
-        self.observer.configure(params.observer, params.planner.alpha)
+        self.observer.configure(
+            params.observer, params.planner.alpha, params.planner.alpha_learning_rate
+        )
         self.planner.configure(params.planner, params.balls.count)
         for c in self.controllers:
             c.configure(params.controller)
@@ -190,6 +193,7 @@ class Simulation:
         for fr in frames:
             self.observer.on_frame(fr.t_capture, fr.points)
         if frames:
+            self.planner.alpha = self.observer.alpha
             self.planner.update(t, self.observer.estimates(t))
         refs = self.planner.references(t)
         self._refs = refs
@@ -304,6 +308,11 @@ class Simulation:
             balls=self.params.balls.count, sim_time=self.time, wall_time=self.wall_time
         )
         out["seed"] = self.seed
+        measured = self.observer.alpha_measured
+        out["alpha"] = {
+            "model": round(self.observer.alpha, 4),
+            "measured": round(float(np.median(measured)), 4) if measured else None,
+        }
         flights = [p.flight_time for a in self.planner.arms for p in a.history]
         out["flight_time_s"]["planned"] = round(float(np.median(flights)), 4) if flights else None
         return out

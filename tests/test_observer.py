@@ -132,3 +132,16 @@ def test_tracks_survive_dropouts(dropout):
     for _t, fr in fly([(p0, v0)], 0.5, VisionParams(dropout=dropout), obs, seed=1):
         ids |= {e.track for e in obs.estimates(fr.t_capture, confirmed_only=False)}
     assert len(ids) == 1
+
+
+def test_observer_measures_the_worlds_alpha_and_can_learn_it():
+    params = with_value(Params(), "world.alpha", 0.765)  # the model still says 0.85
+    sim = Simulation(params, seed=2)
+    sim.run(12.0)
+    measured = sim.summary()["alpha"]
+    assert measured["model"] == 0.85  # not learning by default
+    assert measured["measured"] == pytest.approx(0.765, abs=0.015)
+    learning = Simulation(with_value(params, "planner.alpha_learning_rate", 0.3), seed=2)
+    learning.run(12.0)
+    assert learning.summary()["alpha"]["model"] == pytest.approx(0.765, abs=0.02)
+    assert learning.planner.alpha == learning.observer.alpha
