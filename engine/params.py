@@ -397,19 +397,20 @@ class PlannerParams:
         lo=0.02,
         hi=0.5,
     )
-    min_hit_interval_s: float = param(
-        0.16,
-        "shortest time a racket needs between two hits (swing + move)",
-        unit="s",
-        lo=0.05,
-        hi=2.0,
-    )
     racket_speed_max: float = param(
         1.5,
-        "fastest racket move the planner asks for between impact points",
+        "peak racket speed the planner allows for when it spaces the balls' arrivals",
         unit="m/s",
         lo=0.1,
         hi=5.0,
+    )
+    racket_speed_limit: float = param(
+        2.5,
+        "peak racket speed a move between two hits may need; a ball that would need more "
+        "is not taken",
+        unit="m/s",
+        lo=0.1,
+        hi=10.0,
     )
     max_tilt_deg: float = param(
         30.0,

@@ -115,11 +115,15 @@ def lane_order(n: int) -> list[int]:
     return list(range(0, n, 2)) + [k for k in range(n - 1, 0, -1) if k % 2 == 1]
 
 
-def move_time(params: PlannerParams, p_from: np.ndarray, p_to: np.ndarray) -> float:
-    """Shortest time [s] a racket needs between a hit at ``p_from`` and one at ``p_to``: its
-    swing plus a sinusoidal move whose peak speed is ``racket_speed_max``."""
+def move_time(
+    params: PlannerParams, p_from: np.ndarray, p_to: np.ndarray, *, limit: bool = False
+) -> float:
+    """Time [s] a racket needs between a hit at ``p_from`` and one at ``p_to``: its swing plus
+    a sinusoidal move whose peak speed is ``racket_speed_max`` (what the planner allows for
+    when it times throws), or ``racket_speed_limit`` with ``limit`` (the least it can do)."""
     d = float(np.linalg.norm(p_to - p_from))
-    return params.swing_time_s + math.pi * d / (2.0 * params.racket_speed_max)
+    speed = params.racket_speed_limit if limit else params.racket_speed_max
+    return params.swing_time_s + math.pi * d / (2.0 * speed)
 
 
 @dataclass
@@ -324,8 +328,6 @@ class Planner:
             a.lane = lane
         return out
 
-    def move_time(self, p_from: np.ndarray, p_to: np.ndarray) -> float:
-        return move_time(self.params, p_from, p_to)
 
     # -- planning ------------------------------------------------------------------------------
 
@@ -432,7 +434,7 @@ class Planner:
                 if x.t < t + _MIN_LEAD_S:
                     continue
                 if a.last_plan is not None:
-                    need = self.move_time(a.last_plan.ball_hit, x.p)
+                    need = move_time(self.params, a.last_plan.ball_hit, x.p, limit=True)
                     if x.t - a.last_hit_t < need:
                         continue
                 chosen = x

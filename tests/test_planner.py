@@ -121,7 +121,8 @@ def test_no_racket_is_given_two_hits_closer_than_it_can_move_between():
         plans = arm.history
         assert len(plans) > 50
         for p1, p2 in itertools.pairwise(plans):
-            assert p2.t_hit - p1.t_hit >= move_time(pp, p1.ball_hit, p2.ball_hit) - 1e-9
+            need = move_time(pp, p1.ball_hit, p2.ball_hit, limit=True)
+            assert p2.t_hit - p1.t_hit >= need - 1e-9
 
 
 def test_both_laws_and_the_flight_time_are_tunable_live():
