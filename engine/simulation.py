@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from . import flight
 from .controller import ArmController, ControlInfo
 from .launcher import Launcher
 from .metrics import HitEvent, Metrics
@@ -309,6 +308,11 @@ class Simulation:
         )
         out["seed"] = self.seed
         measured = self.observer.alpha_measured
+        out["launches"] = self.launcher.launches
+        out["tracks"] = {
+            "impacts_modelled": self.observer.impacts_modelled,
+            "recoveries": self.observer.recoveries,
+        }
         out["alpha"] = {
             "model": round(self.observer.alpha, 4),
             "measured": round(float(np.median(measured)), 4) if measured else None,
@@ -386,9 +390,3 @@ class Simulation:
             world_version=self.world_version,
             shapes=self.shapes,
         )
-
-
-def predicted_path(est: BallEstimate, z_floor: float, n: int = 30) -> np.ndarray:
-    """The estimate's parabola until it descends to ``z_floor`` (for drawing)."""
-    dt = flight.descent_time(est.p, est.v, z_floor)
-    return flight.sample(est.p, est.v, dt if dt is not None else 0.3, n)
