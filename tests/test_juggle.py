@@ -1,15 +1,12 @@
 """Whole-system behaviour, headless: DART world, camera, observer, planner and QPs together."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 from engine import presets
 from engine.params import with_value
 from engine.simulation import Simulation
+from tests.cli import juggle
 
-ROOT = Path(__file__).resolve().parent.parent
 TIMING_KEYS = {"wall_time_s", "real_time_factor", "tick_us", "control_us", "qp_us"}
 DESIGN_KEYS = {
     "balls",
@@ -58,28 +55,10 @@ def test_same_seed_same_result():
 
 
 def test_cli_run_prints_one_json_object_with_the_design_keys():
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "engine.cli",
-            "run",
-            "--preset",
-            "one_ball",
-            "--duration",
-            "2",
-            "--seed",
-            "1",
-            "--json",
-            "--set",
-            "controller.k1=35",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=True,
-    )
+    r = juggle(
+        "run", "--preset", "one_ball", "--duration", "2", "--seed", "1", "--json",
+        "--set", "controller.k1=35",
+    )  # fmt: skip
     summary = json.loads(r.stdout)  # exactly one object, nothing else on stdout
     assert DESIGN_KEYS <= set(summary)
     assert summary["sim_time_s"] == 2.0 and summary["balls"] == 1
@@ -89,24 +68,10 @@ def test_cli_run_prints_one_json_object_with_the_design_keys():
 
 
 def test_cli_run_refuses_a_bad_set_with_the_key():
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "engine.cli",
-            "run",
-            "--preset",
-            "one_ball",
-            "--duration",
-            "1",
-            "--set",
-            "vision.latency_s=-1",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    r = juggle(
+        "run", "--preset", "one_ball", "--duration", "1", "--set", "vision.latency_s=-1",
+        check=False,
+    )  # fmt: skip
     assert r.returncode == 2
     assert "vision.latency_s" in r.stderr and r.stdout == ""
 

@@ -2,9 +2,6 @@
 
 import json
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
@@ -21,19 +18,7 @@ from engine.params import (
     to_json,
     with_value,
 )
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def juggle(*args, check=True):
-    return subprocess.run(
-        [sys.executable, "-m", "engine.cli", *args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=check,
-        timeout=300,
-    )
+from tests.cli import juggle
 
 
 def test_every_leaf_has_documentation_and_numbers_have_ranges():
