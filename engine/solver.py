@@ -106,7 +106,6 @@ class QPSolver:
             mask_C = C != 0.0
             mask_C[: pb.A.shape[0] + pb.G.shape[0], :] |= _dense_columns(pb)
             mask_C[pb.A.shape[0] + pb.G.shape[0] :, :] |= np.eye(N, dtype=bool)
-            self._mask_C = mask_C
             self._mask_P = np.triu(np.ones((N, N), dtype=bool)) & (
                 (pb.P != 0.0) | np.eye(N, dtype=bool)
             )
@@ -146,13 +145,12 @@ class QPSolver:
 
 
 def _dense_columns(pb: qpsolvers.Problem) -> np.ndarray:
-    """Mask marking every entry of the θ̇ columns (where the Jacobians live) as structural."""
+    """Mask marking every entry of the θ̇ columns (where the Jacobians live) as structural.
+
+    The QP has one slack per constraint row, so the θ̇ columns are the first N − rows."""
     rows = pb.A.shape[0] + pb.G.shape[0]
-    N = pb.q.size
-    n_slack = pb.A.shape[0] + pb.G.shape[0]
-    n = N - n_slack
-    m = np.zeros((rows, N), dtype=bool)
-    m[:, :n] = True
+    m = np.zeros((rows, pb.q.size), dtype=bool)
+    m[:, : pb.q.size - rows] = True
     return m
 
 
