@@ -39,22 +39,35 @@ def rotation_log(R):
     return 2.0 * q[1:] * np.sign(q[0])
 
 
+def central_difference(arm, q, f):
+    """∂f/∂θ_k at ``q`` by central differences: ``f(state(q + ε e_k), state(q − ε e_k))``
+    returns the difference, the result stacks the derivatives along a new first axis (k)."""
+    out = []
+    for k in range(q.size):
+        dq = np.zeros(q.size)
+        dq[k] = EPS
+        arm.set_positions(q + dq)
+        plus = arm.read_state()
+        arm.set_positions(q - dq)
+        minus = arm.read_state()
+        out.append(np.asarray(f(plus, minus)) / (2 * EPS))
+    arm.set_positions(q)
+    return np.array(out)
+
+
 @pytest.mark.parametrize("which", [0, 1])
 def test_racket_jacobian_matches_finite_differences(world, which):
     arm = world.arms[which]
     for q in configurations(arm):
         arm.set_positions(q)
         s = arm.read_state()
-        J_fd = np.zeros_like(s.J)
-        for k in range(q.size):
-            dq = np.zeros(q.size)
-            dq[k] = EPS
-            arm.set_positions(q + dq)
-            sp = arm.read_state()
-            arm.set_positions(q - dq)
-            sm = arm.read_state()
-            J_fd[:3, k] = (sp.p_racket - sm.p_racket) / (2 * EPS)
-            J_fd[3:, k] = rotation_log(sp.R_racket @ sm.R_racket.T) / (2 * EPS)
+        J_fd = central_difference(
+            arm,
+            q,
+            lambda sp, sm: np.r_[
+                sp.p_racket - sm.p_racket, rotation_log(sp.R_racket @ sm.R_racket.T)
+            ],
+        ).T
         np.testing.assert_allclose(s.J, J_fd, atol=1e-6)
 
 
@@ -63,15 +76,8 @@ def test_point_jacobian_of_the_wrist(world):
     for q in configurations(arm, 3):
         arm.set_positions(q)
         s = arm.read_state()
-        Jw = s.point_jacobian(s.p_wrist)
-        for k in range(q.size):
-            dq = np.zeros(q.size)
-            dq[k] = EPS
-            arm.set_positions(q + dq)
-            p_plus = arm.read_state().p_wrist
-            arm.set_positions(q - dq)
-            p_minus = arm.read_state().p_wrist
-            np.testing.assert_allclose(Jw[:, k], (p_plus - p_minus) / (2 * EPS), atol=1e-6)
+        fd = central_difference(arm, q, lambda sp, sm: sp.p_wrist - sm.p_wrist).T
+        np.testing.assert_allclose(s.point_jacobian(s.p_wrist), fd, atol=1e-6)
 
 
 def test_jacobian_derivatives_match_finite_differences(world):
@@ -79,14 +85,8 @@ def test_jacobian_derivatives_match_finite_differences(world):
     for q in configurations(arm, 3, seed=4):
         arm.set_positions(q)
         H = jacobian_derivatives(arm.read_state().J)
-        for k in range(q.size):
-            dq = np.zeros(q.size)
-            dq[k] = EPS
-            arm.set_positions(q + dq)
-            Jp = arm.read_state().J
-            arm.set_positions(q - dq)
-            Jm = arm.read_state().J
-            np.testing.assert_allclose(H[k], (Jp - Jm) / (2 * EPS), atol=1e-6)
+        fd = central_difference(arm, q, lambda sp, sm: sp.J - sm.J)  # (k, 6, n)
+        np.testing.assert_allclose(H, fd, atol=1e-6)
 
 
 @pytest.mark.parametrize("which", [0, 1])
@@ -96,15 +96,7 @@ def test_manipulability_gradient_matches_finite_differences(world, which):
         arm.set_positions(q)
         J = arm.read_state().J
         grad = manipulability_gradient(J)
-        fd = np.zeros(q.size)
-        for k in range(q.size):
-            dq = np.zeros(q.size)
-            dq[k] = EPS
-            arm.set_positions(q + dq)
-            mp = manipulability(arm.read_state().J)
-            arm.set_positions(q - dq)
-            mm = manipulability(arm.read_state().J)
-            fd[k] = (mp - mm) / (2 * EPS)
+        fd = central_difference(arm, q, lambda sp, sm: manipulability(sp.J) - manipulability(sm.J))
         np.testing.assert_allclose(grad, fd, atol=1e-6)
         np.testing.assert_allclose(grad, manipulability_gradient_reference(J), atol=1e-10)
 

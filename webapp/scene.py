@@ -288,33 +288,17 @@ class SceneView:
         # Per-vertex colours from the start: the viser client compiles a line's material for
         # uniform or per-vertex colour when the node is created, and does not switch later.
         black = np.zeros((1, 2, 3), np.uint8)
-        self.predicted = scene.add_line_segments(
-            "/paths/predicted",
-            empty,
-            colors=black,
-            thickness=3.0,
-            visible=False,
-            thickness_units="screen",
-        )
-        self.planned = scene.add_line_segments(
-            "/paths/planned",
-            empty,
-            colors=black,
-            thickness=3.0,
-            visible=False,
-            thickness_units="screen",
-        )
-        self.normals = scene.add_line_segments(
-            "/paths/normals",
-            empty,
-            colors=black,
-            thickness=2.0,
-            visible=False,
-            thickness_units="screen",
-        )
-        self.trails = scene.add_line_segments(
-            "/trails", empty, colors=black, thickness=2.0, visible=False, thickness_units="screen"
-        )
+
+        def lines(name: str, thickness: float) -> Any:
+            return scene.add_line_segments(
+                name, empty, colors=black, thickness=thickness, visible=False,
+                thickness_units="screen",
+            )  # fmt: skip
+
+        self.predicted = lines("/paths/predicted", 3.0)
+        self.planned = lines("/paths/planned", 3.0)
+        self.normals = lines("/paths/normals", 2.0)
+        self.trails = lines("/trails", 2.0)
         self.intercepts = [
             scene.add_icosphere(
                 f"/intercept/{side}",
