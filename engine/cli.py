@@ -10,11 +10,31 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 
 from . import presets
+from .bounds import MAX_DURATION_S
+from .files import FileAccess
 from .params import ParamError, Params, parse_assignment, to_json, with_value
+
+
+def duration(text: str) -> float:
+    """``--duration``: simulated seconds, finite, positive and at most MAX_DURATION_S."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not math.isfinite(value) or value <= 0.0 or value > MAX_DURATION_S:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: the duration must be a number of seconds in (0, {MAX_DURATION_S:g}]"
+        )
+    return value
+
+
+def _access(args: argparse.Namespace) -> FileAccess:
+    return FileAccess.with_dirs(getattr(args, "allow_dir", None))
 
 
 def _tree(args: argparse.Namespace) -> Params:
@@ -58,7 +78,7 @@ class Progress:
         filled = int(width * fraction)
         line = (
             f"[{'#' * filled}{'.' * (width - filled)}] {pct:3d}% "
-            f"t={self.sim.time:6.1f}/{self.duration:g} s  hits {len(m.hits)}  drops {len(m.drops)}"
+            f"t={self.sim.time:6.1f}/{self.duration:g} s  hits {m.hits}  drops {m.drops}"
             f"  {rtf:4.1f}x real time"
         )
         end = "\n" if fraction >= 1.0 or not self.tty else ""
@@ -69,7 +89,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .simulation import Simulation
 
     params = _tree(args)
-    sim = Simulation(params, seed=args.seed)
+    sim = Simulation(params, seed=args.seed, access=_access(args))
     progress = Progress(sim, args.duration, enabled=not args.quiet)
     sim.run(args.duration, progress=progress)
     summary = sim.summary()
@@ -85,7 +105,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from webapp.app import serve
 
     params = _tree(args)
-    return serve(params, host=args.host, port=args.port, seed=args.seed, preset=args.preset)
+    return serve(
+        params,
+        host=args.host,
+        port=args.port,
+        seed=args.seed,
+        preset=args.preset,
+        access=_access(args),
+    )
 
 
 def cmd_presets(args: argparse.Namespace) -> int:
@@ -101,14 +128,19 @@ def cmd_presets(args: argparse.Namespace) -> int:
     if args.action == "validate":
         if not args.target:
             raise ParamError("", "presets validate needs a PATH")
-        from .simulation import PROJECT_ROOT
         from .world import check_params
 
         params = presets.load(args.target)
-        check_params(params, PROJECT_ROOT)
+        check_params(params, _access(args))
         print(f"{args.target}: valid")
         return 0
     raise ParamError("", f"unknown action {args.action!r}")
+
+
+ALLOW_HELP = (
+    "a directory robot descriptions (URDF, meshes) may be read from, besides the project "
+    "(repeatable)"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -120,12 +152,18 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="simulate headless and print the metrics")
     run.add_argument("--preset", default=presets.DEFAULT_PRESET, help="preset NAME or PATH")
     run.add_argument("--balls", type=int, help="number of balls (balls.count)")
-    run.add_argument("--duration", type=float, default=60.0, help="simulated seconds")
+    run.add_argument(
+        "--duration",
+        type=duration,
+        default=60.0,
+        help=f"simulated seconds (at most {MAX_DURATION_S:g})",
+    )
     run.add_argument("--seed", type=int, default=0, help="random seed (vision noise)")
     run.add_argument("--noise", type=float, help="vision noise σ [m] (vision.noise_m)")
     run.add_argument("--set", action="append", metavar="dotted.key=value", help="set any parameter")
     run.add_argument("--json", action="store_true", help="one JSON object on stdout")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     run.set_defaults(func=cmd_run)
 
     serve = sub.add_parser("serve", help="start the dashboard")
@@ -134,11 +172,13 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--port", type=int, default=8080)
     serve.add_argument("--seed", type=int, default=0)
     serve.add_argument("--set", action="append", metavar="dotted.key=value")
+    serve.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     serve.set_defaults(func=cmd_serve)
 
     pre = sub.add_parser("presets", help="list, show or validate presets")
     pre.add_argument("action", choices=("list", "show", "validate"))
     pre.add_argument("target", nargs="?", help="preset NAME (show) or PATH (validate)")
+    pre.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     pre.set_defaults(func=cmd_presets)
     return parser
 

@@ -27,14 +27,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import cross
-
 
 def rebound(v_ball: np.ndarray, v_racket: np.ndarray, n: np.ndarray, alpha: float) -> np.ndarray:
-    """Ball velocity just after the impact, eq. (3). ``n`` is the unit racket normal."""
-    bn = float(v_ball @ n)
-    vn = float(v_racket @ n)
-    return v_ball + (1.0 + alpha) * (vn - bn) * n
+    """Ball velocity just after the impact, eq. (3). ``n`` is the unit racket normal.
+
+    The tangential velocity is unchanged; along n the ball gains (1 + α)(v_n − ḃ_n)."""
+    return v_ball + (1.0 + alpha) * float((v_racket - v_ball) @ n) * n
+
+
+def rebound_jacobian(n: np.ndarray, alpha: float) -> np.ndarray:
+    """∂ḃ'/∂ḃ of eq. (3): I − (1 + α) n nᵀ (3×3; the racket's velocity is known exactly)."""
+    return np.eye(3) - (1.0 + alpha) * np.outer(n, n)
 
 
 def racket_normal_speed(v_in: np.ndarray, v_out: np.ndarray, n: np.ndarray, alpha: float) -> float:
@@ -52,22 +55,3 @@ def normal_eq4(v_in: np.ndarray, v_out: np.ndarray) -> np.ndarray:
     """Racket normal from the report's heuristic (4), read as the mirror bisector."""
     d = v_out / np.linalg.norm(v_out) - v_in / np.linalg.norm(v_in)
     return d / np.linalg.norm(d)
-
-
-def limit_tilt(n: np.ndarray, nominal: np.ndarray, max_angle: float) -> tuple[np.ndarray, bool]:
-    """Rotate ``n`` towards ``nominal`` until it is within ``max_angle`` [rad] of it.
-
-    Returns the (unit) normal and whether it had to be limited.
-    """
-    nominal = nominal / np.linalg.norm(nominal)
-    c = float(np.clip(n @ nominal, -1.0, 1.0))
-    angle = float(np.arccos(c))
-    if angle <= max_angle:
-        return n, False
-    axis = cross(nominal, n)
-    norm = np.linalg.norm(axis)
-    if norm < 1e-9:
-        return nominal.copy(), True
-    axis /= norm
-    limited = nominal * np.cos(max_angle) + cross(axis, nominal) * np.sin(max_angle)
-    return limited / np.linalg.norm(limited), True

@@ -1,15 +1,29 @@
 """Kinematic quantities the controller needs, in plain numpy (no dartpy here).
 
-Tasks and limits see an :class:`ArmState`; how it is filled from DART is `engine.robot`'s job.
+Tasks and limits see an :class:`ArmState` and a :class:`Reference`; how the state is filled
+from DART is `engine.robot`'s job, the reference is the planner's.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+
+@dataclass
+class Reference:
+    """A racket's wanted motion at one instant (world frame): the targets of its tasks."""
+
+    p: np.ndarray
+    """blade centre [m]"""
+    v: np.ndarray
+    """blade centre velocity [m/s] (feed-forward)"""
+    n: np.ndarray
+    """blade normal (unit)"""
+    omega: np.ndarray
+    """angular velocity [rad/s] (feed-forward)"""
 
 
 @dataclass
@@ -50,33 +64,6 @@ class ArmState:
         r = p - self.p_racket
         # v(p) = v + ω × r = v − [r]× ω
         return self.J[:3] - skew_stack(r[None, :])[0] @ self.J[3:]
-
-
-def rpy_matrix(rpy: tuple[float, float, float] | np.ndarray) -> np.ndarray:
-    """URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def transform(xyz, rpy) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = rpy_matrix(rpy)
-    T[:3, 3] = xyz
-    return T
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross has a large fixed cost for single vectors)."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 def skew_stack(z: np.ndarray) -> np.ndarray:
@@ -170,78 +157,3 @@ def manipulability_gradient_reference(J: np.ndarray) -> np.ndarray:
     H = jacobian_derivatives(J)  # (n, 6, n)
     X = np.linalg.solve(JJt, J)
     return m * np.einsum("ij,kij->k", X, H)
-
-
-# ----------------------------------------------------------------------------------------------
-# Unit quaternions (w, x, y, z)
-# ----------------------------------------------------------------------------------------------
-
-
-def quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = np.array(
-            [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-        )
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = np.array(
-            [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
-        )
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = np.array(
-            [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
-        )
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = np.array(
-            [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-        )
-    return q / np.linalg.norm(q)
-
-
-def quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The shortest rotation taking unit vector ``a`` onto unit vector ``b``."""
-    c = float(np.dot(a, b))
-    axis = cross(a, b)
-    if c < -1.0 + 1e-9:  # opposite: any perpendicular axis
-        perp = cross(a, np.array([1.0, 0.0, 0.0]))
-        if np.linalg.norm(perp) < 1e-6:
-            perp = cross(a, np.array([0.0, 1.0, 0.0]))
-        perp /= np.linalg.norm(perp)
-        return np.array([0.0, *perp])
-    q = np.array([1.0 + c, *axis])
-    return q / np.linalg.norm(q)
-
-
-def normal_error(n: np.ndarray, n_des: np.ndarray) -> np.ndarray:
-    """Orientation error of the blade normal as a unit quaternion's vector part.
-
-    The error quaternion is the shortest rotation from the current normal ``n`` to the wanted
-    one ``n_des``: q = (1 + n·n_d, n × n_d)/√(2(1 + n·n_d)). Its vector part ε = sin(θ/2)·axis
-    lies in the blade plane; for a small error ω = 2kε drives it to zero at rate k.
-    """
-    c = float(n @ n_des)
-    if c < -1.0 + 1e-9:
-        return quat_between(n, n_des)[1:]
-    return cross(n, n_des) / np.sqrt(2.0 * (1.0 + c))
-
-
-def slerp_normal(a: np.ndarray, b: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Rotate unit vector ``a`` towards ``b`` by fraction ``s`` (about their common normal).
-
-    Returns (the rotated vector, the unit rotation axis, the full angle [rad]).
-    """
-    c = float(np.clip(a @ b, -1.0, 1.0))
-    angle = math.acos(c)
-    axis = cross(a, b)
-    norm = math.sqrt(float(axis @ axis))
-    if norm < 1e-9 or angle < 1e-9:
-        return (b.copy() if s >= 1.0 else a.copy()), np.zeros(3), 0.0
-    axis /= norm
-    th = angle * s
-    # Rodrigues with axis ⊥ a: a cos θ + (axis × a) sin θ
-    rotated = a * math.cos(th) + cross(axis, a) * math.sin(th)
-    return rotated, axis, angle

@@ -6,7 +6,7 @@ observer's estimates. For N balls with flight time F between the rackets, a patt
 evenly spaced hits at each racket (every 2F/N, Shannon's theorem with zero dwell) has ball k
 reach the left racket at 2F·k/N (mod 2F); a ball whose slot falls in the second half reaches the
 right racket first, F earlier. Each ball has its own lane (a pair of nominal points, one per
-racket; :func:`engine.planner.lane_order`), so balls crossing in opposite directions do not
+racket; :func:`engine.pattern.lane_order`), so balls crossing in opposite directions do not
 share a vertical plane while there are at least as many lanes as balls.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 
 from .flight import G, descent_time
 from .params import Params
-from .planner import lane_order, move_time, pattern_flight_time
+from .pattern import Pattern, move_time, other
 from .world import MAX_BALLS, World
 
 
@@ -44,13 +44,11 @@ class Launcher:
     def configure(self, params: Params) -> None:
         self.params = params
         self.count = params.balls.count
-        self.F = pattern_flight_time(params.planner)
+        self.pattern = Pattern.from_params(params.planner)
+        self.F = self.pattern.flight_time
         self.h = params.balls.launch_height_m
         self.fall_time = math.sqrt(2.0 * self.h / G)
-        self.points = [
-            np.array([pt.position for pt in params.planner.left]),
-            np.array([pt.position for pt in params.planner.right]),
-        ]
+        self.points = self.pattern.points
 
     def reset(self) -> None:
         """Schedule every ball of the pattern (called with the world at t = 0)."""
@@ -63,8 +61,7 @@ class Launcher:
             self._schedule(k, side, t_first + (tau if side == 0 else tau - self.F))
 
     def lane(self, ball: int) -> int:
-        n = min(len(self.points[0]), len(self.points[1]))
-        return lane_order(n)[ball % n]
+        return self.pattern.lane_of_ball(ball)
 
     def _release_point(self, ball: int, side: int) -> np.ndarray:
         return self.points[side][self.lane(ball)] + np.array([0.0, 0.0, self.h])
@@ -84,10 +81,6 @@ class Launcher:
             elif not world.active[i] and i not in self.pending:
                 self.schedule_free_slot(world, i, t)
 
-    def _lane_of(self, side: int, p: np.ndarray) -> int:
-        pts = self.points[side]
-        return int(np.argmin(np.hypot(*(pts[:, :2] - p[:2]).T)))
-
     def _expected_arrivals(
         self, world: World, t: float, exclude: int | None = None
     ) -> list[list[tuple[float, int]]]:
@@ -102,8 +95,8 @@ class Launcher:
                 if dt is None:
                     continue
                 q = p + v * dt  # horizontal position where it descends
-                if abs(q[1] - self.points[side][:, 1].mean()) < 0.2:
-                    self._add_cycle(out, side, t + dt, self._lane_of(side, q))
+                if abs(q[1] - self.points[side][:, 1].mean()) < self.params.balls.side_band_m:
+                    self._add_cycle(out, side, t + dt, self.pattern.nearest_lane(side, q))
                     break
         for launch in self.pending.values():
             if launch.ball != exclude:
@@ -113,7 +106,7 @@ class Launcher:
     def _add_cycle(self, out, side: int, t_arr: float, lane: int) -> None:
         for m in range(4):
             out[side].append((t_arr + 2 * m * self.F, lane))
-            out[1 - side].append((t_arr + (2 * m + 1) * self.F, lane))
+            out[other(side)].append((t_arr + (2 * m + 1) * self.F, lane))
 
     def _room(self, expected: list[tuple[float, int]], side: int, ball: int, t_arr: float) -> float:
         """Time to spare [s] if ``ball`` reaches racket ``side`` at ``t_arr``: the smallest gap
@@ -123,7 +116,7 @@ class Launcher:
             return math.inf
         pts = self.points[side]
         mine = pts[self.lane(ball)]
-        even = 0.9 * 2.0 * self.F / max(self.count, 1)
+        even = self.params.balls.min_spacing * 2.0 * self.F / max(self.count, 1)
         room = math.inf
         for t_e, lane in expected:
             need = max(move_time(self.params.planner, pts[min(lane, len(pts) - 1)], mine), even)
@@ -134,8 +127,9 @@ class Launcher:
         """Schedule ``ball`` into the emptiest slot of the running pattern: the earliest
         arrival with room to spare at its racket (see :meth:`_room`), else the roomiest."""
         expected = self._expected_arrivals(world, t, exclude=ball)
-        earliest = t + delay + self.fall_time + 0.05
-        candidates = earliest + np.arange(0.0, 2.0 * self.F, 0.005)
+        bp = self.params.balls
+        earliest = t + delay + self.fall_time + bp.release_margin_s
+        candidates = earliest + np.arange(0.0, 2.0 * self.F, bp.slot_grid_s)
         best = None
         for side in (0, 1):
             for tc in candidates:

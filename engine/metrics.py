@@ -1,18 +1,35 @@
-"""Counting what happened: hits, drops, impact errors, hit intervals, timings."""
+"""Counting what happened: hits (matched to their plans), drops, impact and landing errors,
+hit intervals, flight times, timings.
+
+Memory is flat for a run of any length: counters run, recent events sit in ring buffers, and
+every distribution is a :class:`~engine.stats.Reservoir` (exact until it holds 100 000
+samples, a uniform sample after that).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
+from .params import MetricsParams
+from .pattern import other
+from .planner import HitPlan, Planner
+from .stats import Reservoir
 
-@dataclass
+RECENT = 256
+"""hits and drops kept as events (the counters cover the whole run)"""
+
+
+@dataclass(frozen=True)
 class HitEvent:
     t: float
     arm: int
     ball: int
-    position: np.ndarray
+    position: tuple[float, float, float]
     """ball centre at the contact [m]"""
     error: float | None
     """distance from the planned ball centre at impact [m] (None if the racket had no plan)"""
@@ -20,94 +37,154 @@ class HitEvent:
     """horizontal distance from where the previous throw of this ball was aimed [m]"""
 
 
-@dataclass
-class Metrics:
-    hits: list[HitEvent] = field(default_factory=list)
-    drops: list[float] = field(default_factory=list)
-    consecutive: int = 0
-    max_consecutive: int = 0
-    tick_ns: list[int] = field(default_factory=list)
-    control_ns: list[int] = field(default_factory=list)
-    qp_ns: list[int] = field(default_factory=list)
-    qp_failures: int = 0
-    ticks: int = 0
+def _ms(x: float | None) -> float | None:
+    return round(x * 1000, 3) if x is not None else None
 
-    def hit(self, event: HitEvent) -> None:
-        self.hits.append(event)
+
+def _us(x: float | None) -> float | None:
+    return round(x / 1000, 2) if x is not None else None
+
+
+def _round(x: float | None, digits: int) -> float | None:
+    return round(x, digits) if x is not None else None
+
+
+class Metrics:
+    def __init__(self, params: MetricsParams) -> None:
+        self.params = params
+        self.hits = 0
+        self.hits_per_arm = [0, 0]
+        self.drops = 0
+        self.first_drop: float | None = None
+        self.consecutive = 0
+        self.max_consecutive = 0
+        self.qp_failures = 0
+        self.ticks = 0
+        self.recent_hits: deque[HitEvent] = deque(maxlen=RECENT)
+        self.recent_drops: deque[float] = deque(maxlen=RECENT)
+        self.last_impact_error_mm: float | None = None
+        self.tick_ns = Reservoir(seed=1)
+        self.control_ns = Reservoir(seed=2)
+        self.qp_ns = Reservoir(seed=3)
+        self.impact_errors = Reservoir(seed=4)
+        self.landing_errors = Reservoir(seed=5)
+        self.hit_intervals = Reservoir(seed=6)
+        """per racket, between its own consecutive hits [s]"""
+        self.flight_times = Reservoir(seed=7)
+        """from one racket's hit of a ball to the other's [s]"""
+        self.planned_flight_times = Reservoir(seed=8)
+        self._last_contact: dict[int, float] = {}
+        """per ball, the time of its last racket contact [s]"""
+        self._last_hit_t = [-math.inf, -math.inf]
+        self._last_hit_of_ball: dict[int, HitEvent] = {}
+        self._aimed: dict[int, tuple[int, np.ndarray]] = {}
+        """per ball: the racket its last throw was aimed at, and the point"""
+
+    def configure(self, params: MetricsParams) -> None:
+        self.params = params
+
+    # -- events --------------------------------------------------------------------------------
+
+    def racket_contacts(
+        self, t: float, contacts: Iterable[tuple[int, int, np.ndarray]], planner: Planner
+    ) -> None:
+        """Count the hits among this step's racket contacts, given as (ball, racket, ball
+        centre [m]): a ball touching a racket again within ``hit_debounce_s`` is the same hit.
+        Each hit is compared with the racket's plan for that time."""
+        for ball, arm, centre in contacts:
+            fresh = t - self._last_contact.get(ball, -math.inf) > self.params.hit_debounce_s
+            self._last_contact[ball] = t
+            if not fresh:
+                continue
+            plan = planner.plan_at(arm, t, self.params.plan_match_window_s)
+            self._hit(t, arm, ball, np.array(centre, dtype=float), plan)
+
+    def _hit(self, t: float, arm: int, ball: int, pos: np.ndarray, plan: HitPlan | None) -> None:
+        error = float(np.linalg.norm(pos - plan.ball_hit)) if plan is not None else None
+        self.last_impact_error_mm = error * 1000 if error is not None else None
+        landing = None
+        aimed = self._aimed.pop(ball, None)
+        if aimed is not None and aimed[0] == arm:
+            landing = float(np.hypot(*(pos[:2] - aimed[1][:2])))
+        if plan is not None:
+            self._aimed[ball] = (other(arm), plan.target)
+        event = HitEvent(t, arm, ball, tuple(float(x) for x in pos), error, landing)
+        self.recent_hits.append(event)
+        self.hits += 1
+        self.hits_per_arm[arm] += 1
         self.consecutive += 1
         self.max_consecutive = max(self.max_consecutive, self.consecutive)
+        if error is not None:
+            self.impact_errors.add(error)
+        if landing is not None:
+            self.landing_errors.add(landing)
+        if self._last_hit_t[arm] > -math.inf:
+            self.hit_intervals.add(t - self._last_hit_t[arm])
+        self._last_hit_t[arm] = t
+        prev = self._last_hit_of_ball.get(ball)
+        if prev is not None and prev.arm != arm:
+            self.flight_times.add(t - prev.t)
+        self._last_hit_of_ball[ball] = event
 
-    def drop(self, t: float) -> None:
-        self.drops.append(t)
+    def drop(self, t: float, ball: int) -> None:
+        self.drops += 1
+        if self.first_drop is None:
+            self.first_drop = t
+        self.recent_drops.append(t)
         self.consecutive = 0
+        self._aimed.pop(ball, None)
 
-    def hits_per_arm(self) -> list[int]:
-        counts = [0, 0]
-        for h in self.hits:
-            counts[h.arm] += 1
-        return counts
+    def plans_completed(self, plans: Iterable[HitPlan]) -> None:
+        for plan in plans:
+            self.planned_flight_times.add(plan.flight_time)
 
-    def hit_intervals(self) -> list[float]:
-        """Per racket, the times between its own consecutive hits [s]."""
-        out: list[float] = []
-        for arm in (0, 1):
-            ts = [h.t for h in self.hits if h.arm == arm]
-            out += list(np.diff(ts))
-        return out
+    def tick(self, tick_ns: int, control_ns: int) -> None:
+        self.ticks += 1
+        self.tick_ns.add(tick_ns)
+        self.control_ns.add(control_ns)
 
-    def flight_times(self) -> list[float]:
-        """Measured flight times [s]: from one racket's hit of a ball to the other's."""
-        last: dict[int, HitEvent] = {}
-        out = []
-        for h in self.hits:
-            prev = last.get(h.ball)
-            if prev is not None and prev.arm != h.arm:
-                out.append(h.t - prev.t)
-            last[h.ball] = h
-        return out
+    def qp(self, seconds: float, found: bool) -> None:
+        self.qp_ns.add(seconds * 1e9)
+        if not found:
+            self.qp_failures += 1
+
+    # -- the run's numbers ---------------------------------------------------------------------
 
     def summary(self, *, balls: int, sim_time: float, wall_time: float) -> dict:
-        def stats(ns: list[int]) -> dict:
-            if not ns:
-                return {"median": None, "p99": None}
-            a = np.asarray(ns) / 1000.0
-            return {
-                "median": round(float(np.median(a)), 2),
-                "p99": round(float(np.percentile(a, 99)), 2),
-            }
+        def timing(r: Reservoir) -> dict:
+            return {"median": _us(r.median()), "p99": _us(r.percentile(99))}
 
-        errors = [h.error for h in self.hits if h.error is not None]
-        landings = [h.landing for h in self.hits if h.landing is not None]
-        intervals = self.hit_intervals()
-        flights = self.flight_times()
-        F = float(np.median(flights)) if flights else None
+        F = self.flight_times.median()
         return {
             "balls": balls,
             "sim_time_s": round(sim_time, 6),
             "wall_time_s": round(wall_time, 3),
             "real_time_factor": round(sim_time / wall_time, 3) if wall_time > 0 else None,
-            "hits": len(self.hits),
-            "hits_per_arm": self.hits_per_arm(),
-            "drops": len(self.drops),
-            "first_drop_s": round(self.drops[0], 4) if self.drops else None,
+            "hits": self.hits,
+            "hits_per_arm": list(self.hits_per_arm),
+            "drops": self.drops,
+            "first_drop_s": _round(self.first_drop, 4),
             "max_consecutive_hits": self.max_consecutive,
-            "tick_us": stats(self.tick_ns),
-            "control_us": stats(self.control_ns),
-            "qp_us": stats(self.qp_ns),
+            "tick_us": timing(self.tick_ns),
+            "control_us": timing(self.control_ns),
+            "qp_us": timing(self.qp_ns),
             "qp_failures": self.qp_failures,
             "impact_error_mm": {
-                "median": round(float(np.median(errors)) * 1000, 3) if errors else None,
-                "p95": round(float(np.percentile(errors, 95)) * 1000, 3) if errors else None,
+                "median": _ms(self.impact_errors.median()),
+                "p95": _ms(self.impact_errors.percentile(95)),
             },
             "landing_error_mm": {
-                "median": round(float(np.median(landings)) * 1000, 3) if landings else None,
-                "p95": round(float(np.percentile(landings, 95)) * 1000, 3) if landings else None,
+                "median": _ms(self.landing_errors.median()),
+                "p95": _ms(self.landing_errors.percentile(95)),
             },
             "hit_interval_s": {
-                "median": round(float(np.median(intervals)), 4) if intervals else None,
+                "median": _round(self.hit_intervals.median(), 4),
                 # Shannon's juggling theorem with zero dwell, F·H = V·N: with H = 2 rackets
                 # each one hits every 2F/N (F: the measured flight time)
                 "shannon": round(2.0 * F / max(balls, 1), 4) if F is not None else None,
             },
-            "flight_time_s": {"median": round(F, 4) if F is not None else None},
+            "flight_time_s": {
+                "median": _round(F, 4),
+                "planned": _round(self.planned_flight_times.median(), 4),
+            },
         }

@@ -25,15 +25,17 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from .flight import GRAVITY, discrete_model, propagate
+from .impact import rebound, rebound_jacobian
 from .kinematics import ArmState
 from .params import ObserverParams
+from .stats import Reservoir
 
 _H = np.hstack((np.eye(3), np.zeros((3, 3))))
 _HISTORY = 512
-_ALPHA_SETTLE_S = 0.08
+"""racket samples kept (0.5 s at 1 kHz: longer than any frame's latency)"""
 
 
-@dataclass
+@dataclass(frozen=True)
 class BallEstimate:
     """A track's estimate extrapolated to the present."""
 
@@ -116,21 +118,22 @@ class Observer:
         blade_radius: float,
         blade_half_thickness: float,
         n_arms: int = 2,
-        learning_rate: float = 0.0,
     ) -> None:
         self.ball_radius = ball_radius
         self.blade_radius = blade_radius
         self.contact_offset = ball_radius + blade_half_thickness
         self.n_arms = n_arms
-        self.configure(params, alpha, learning_rate)
+        self._alpha_param: float | None = None
+        self.configure(params, alpha)
         self.reset()
 
-    def configure(self, params: ObserverParams, alpha: float, learning_rate: float = 0.0) -> None:
+    def configure(self, params: ObserverParams, alpha: float) -> None:
+        """New parameters; ``alpha`` is the model's α as set (planner.alpha)."""
         self.params = params
-        if alpha != getattr(self, "_alpha_param", None) or learning_rate == 0.0:
+        if alpha != self._alpha_param or params.alpha_learning_rate == 0.0:
             self.alpha = alpha  # a new model α (or no learning): start from it
+            """the model's α of eq. (3): the one owner of it (the planner is given it)"""
         self._alpha_param = alpha
-        self.learning_rate = learning_rate
         self._R = np.eye(3) * params.measurement_noise_m**2
         self._cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
@@ -142,7 +145,8 @@ class Observer:
         self.impacts_modelled = 0
         self.recoveries = 0
         self.alpha = self._alpha_param
-        self.alpha_measured: list[float] = []
+        self.alpha_measured = Reservoir(seed=9)
+        """the α measured at each modelled impact"""
 
     # -- model ---------------------------------------------------------------------------------
 
@@ -172,9 +176,16 @@ class Observer:
                 continue
             last = (hist.i - 1) % _HISTORY
             d = p - hist.p[last]
-            # a racket moves well under 4 m/s; its newest sample may be up to (t_last − t0) old
+            # a racket moves slower than racket_speed_bound; its newest sample may be up to
+            # (t_last − t0) old
             lag = max(hist.t[last] - t0, 0.0)
-            reach = self.blade_radius + self.contact_offset + speed * (t1 - t0) + 4.0 * lag + 0.02
+            reach = (
+                self.blade_radius
+                + self.contact_offset
+                + speed * (t1 - t0)
+                + self.params.racket_speed_bound * lag
+                + 0.02
+            )
             if float(d @ d) > reach * reach:
                 continue  # too far from this racket to meet it in the interval
             idx = hist.window(t0, t1)
@@ -208,13 +219,11 @@ class Observer:
             if hit is not None:
                 t_hit, _arm, n, v_racket = hit
                 self._predict(kf, t_hit - track.t)
-                alpha = self.alpha
                 # eq. (3) on the state, and its Jacobian on the covariance
                 M = np.eye(6)
-                M[3:, 3:] -= (1.0 + alpha) * np.outer(n, n)
+                M[3:, 3:] = rebound_jacobian(n, self.alpha)
                 vel = kf.x[3:]
-                vel_out = vel + (1.0 + alpha) * float((v_racket - vel) @ n) * n
-                kf.x = np.r_[kf.x[:3], vel_out]
+                kf.x = np.r_[kf.x[:3], rebound(vel, v_racket, n, self.alpha)]
                 kf.P = M @ kf.P @ M.T + np.diag(
                     [self.params.impact_position_std_m**2] * 3
                     + [self.params.impact_velocity_std**2] * 3
@@ -299,24 +308,30 @@ class Observer:
     def _measure_alpha(self, t: float) -> None:
         """The α of each modelled impact, once detections have settled the velocity after it.
 
-        From eq. (2): α = −(ḃ'_n − v_n)/(ḃ_n − v_n), with ḃ'_n the filter's velocity 80 ms
-        later taken back to the impact by eq. (1). With ``learning_rate`` > 0 the model's α
-        follows these measurements (an exponential average); the planner uses it too."""
+        From eq. (2): α = −(ḃ'_n − v_n)/(ḃ_n − v_n), with ḃ'_n the filter's velocity
+        ``alpha_settle_s`` later taken back to the impact by eq. (1). With
+        ``alpha_learning_rate`` > 0 the model's α follows these measurements (an exponential
+        average); the planner is given it with every update."""
+        p = self.params
         for tr in self.tracks:
             probe = tr.alpha_probe
-            if probe is None or t - probe[0] < _ALPHA_SETTLE_S:
+            if probe is None or t - probe[0] < p.alpha_settle_s:
                 continue
             tr.alpha_probe = None
             t_hit, n, b_n, v_n, updates = probe
-            if tr.updates - updates < 8 or tr.t_impact != t_hit or v_n - b_n < 1.0:
+            if (
+                tr.updates - updates < p.alpha_min_updates
+                or tr.t_impact != t_hit
+                or v_n - b_n < p.graze_speed
+            ):
                 continue  # too few detections since, another impact, or a graze
             after = float((tr.kf.x[3:] - GRAVITY * (tr.t - t_hit)) @ n)
             alpha = -(after - v_n) / (b_n - v_n)
-            if not 0.1 < alpha < 1.3:
+            if not p.alpha_plausible_min < alpha < p.alpha_plausible_max:
                 continue
-            self.alpha_measured.append(alpha)
-            if self.learning_rate > 0.0:
-                self.alpha += self.learning_rate * (min(alpha, 1.0) - self.alpha)
+            self.alpha_measured.add(alpha)
+            if p.alpha_learning_rate > 0.0:
+                self.alpha += p.alpha_learning_rate * (min(alpha, 1.0) - self.alpha)
 
     def _merge_duplicates(self) -> None:
         """Two tracks on one ball (same place, same velocity): keep the older."""
@@ -327,7 +342,8 @@ class Observer:
             dup = False
             for other in keep:
                 d = tr.kf.x - other.kf.x
-                if np.linalg.norm(d[:3]) < 0.015 and np.linalg.norm(d[3:]) < 0.5:
+                close = np.linalg.norm(d[:3]) < self.params.merge_distance_m
+                if close and np.linalg.norm(d[3:]) < self.params.merge_speed:
                     dup = True
                     break
             if not dup:
@@ -353,7 +369,7 @@ class Observer:
                 if hit is not None:
                     t_hit, _a, n, v_r = hit
                     p, v = propagate(p, v, t_hit - t0)
-                    v = v + (1.0 + self.alpha) * float((v_r - v) @ n) * n
+                    v = rebound(v, v_r, n, self.alpha)
                     t0 = t_hit
                     t_impact = t_hit
             p, v = propagate(p, v, t - t0)

@@ -17,33 +17,17 @@ impact point with the planned normal speed at the planned time.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import flight, impact
-from .kinematics import slerp_normal
+from .kinematics import Reference
 from .observer import BallEstimate
-from .params import ImpactPoint, PlannerParams
-
-# A plan is committed once the swing has started, and a hit sooner than this is not taken.
-_MIN_LEAD_S = 0.03
-# Spare time asked for on top of a racket's move time when spacing the balls' arrivals.
-_TIMING_MARGIN_S = 0.02
-
-
-@dataclass
-class Reference:
-    """The racket's wanted motion at one instant (world frame)."""
-
-    p: np.ndarray
-    """blade centre [m]"""
-    v: np.ndarray
-    """blade centre velocity [m/s] (feed-forward)"""
-    n: np.ndarray
-    """blade normal (unit)"""
-    w: np.ndarray
-    """angular velocity [rad/s] (feed-forward)"""
+from .params import PlannerParams
+from .pattern import Pattern, move_time, nominal_flight_time, other
+from .rotations import rotate_towards, slerp_normal
 
 
 @dataclass
@@ -89,43 +73,6 @@ class Arrival:
     """horizontal distance from the nearest nominal point [m]"""
 
 
-def _unit(v) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    return v / np.linalg.norm(v)
-
-
-def nominal_flight_time(params: PlannerParams, p0: np.ndarray, p1: np.ndarray) -> float:
-    if params.throw == "apex":
-        return flight.apex_flight_time(p0, p1, params.apex_height_m)
-    return params.flight_time_s
-
-
-def pattern_flight_time(params: PlannerParams) -> float:
-    """Flight time F between the two middle nominal points (for Shannon's prediction)."""
-    a = np.array(params.left[len(params.left) // 2].position)
-    b = np.array(params.right[len(params.right) // 2].position)
-    return nominal_flight_time(params, a, b)
-
-
-def lane_order(n: int) -> list[int]:
-    """Lanes in the order balls take them: even lanes up, odd lanes down (0, 2, 4, 3, 1).
-
-    A racket meets the balls in the same cyclic order as they were introduced, so this keeps
-    every move between consecutive hits to at most two lane spacings."""
-    return list(range(0, n, 2)) + [k for k in range(n - 1, 0, -1) if k % 2 == 1]
-
-
-def move_time(
-    params: PlannerParams, p_from: np.ndarray, p_to: np.ndarray, *, limit: bool = False
-) -> float:
-    """Time [s] a racket needs between a hit at ``p_from`` and one at ``p_to``: its swing plus
-    a sinusoidal move whose peak speed is ``racket_speed_max`` (what the planner allows for
-    when it times throws), or ``racket_speed_limit`` with ``limit`` (the least it can do)."""
-    d = float(np.linalg.norm(p_to - p_from))
-    speed = params.racket_speed_limit if limit else params.racket_speed_max
-    return params.swing_time_s + math.pi * d / (2.0 * speed)
-
-
 @dataclass
 class _Segment:
     """Where the current reference segment starts."""
@@ -140,22 +87,25 @@ class ArmPlanner:
     """The reference of one racket: plans are given to it, it turns them into motion."""
 
     index: int
-    points: tuple[ImpactPoint, ...]
     contact_offset: float
     """ball radius + half the blade thickness [m]"""
     swing_time: float
-    rest_time: float = 0.5
+    rest_time: float
+    """time back to the rest pose when there is no ball to play [s]"""
+    rest: tuple[np.ndarray, np.ndarray]
+    """the middle nominal point and its direction: where the racket waits"""
     plan: HitPlan | None = None
     segment: _Segment | None = None
     last_hit_t: float = -math.inf
     last_plan: HitPlan | None = None
-    history: list[HitPlan] = field(default_factory=list)
-    """plans that reached their impact time (for tests and metrics)"""
+    history: deque[HitPlan] = field(default_factory=lambda: deque(maxlen=64))
+    """the latest plans that reached their impact time (for tests)"""
+    completed: list[HitPlan] = field(default_factory=list)
+    """plans completed since the last :meth:`Planner.take_completed`"""
 
     def rest_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        pt = self.points[len(self.points) // 2]
-        n = _unit(pt.normal)
-        return np.array(pt.position) - self.contact_offset * n, n
+        p, n = self.rest
+        return p - self.contact_offset * n, n
 
     def start(self, t: float, p: np.ndarray, n: np.ndarray) -> None:
         self.segment = _Segment(t, p.copy(), n.copy())
@@ -192,8 +142,7 @@ class ArmPlanner:
             self.last_hit_t = plan.t_hit
             self.last_plan = plan
             self.history.append(plan)
-            if len(self.history) > 10000:
-                del self.history[:5000]
+            self.completed.append(plan)
             self.plan = None
 
     def reference(self, t: float) -> Reference:
@@ -239,35 +188,31 @@ class Planner:
 
     def __init__(self, params: PlannerParams, *, contact_offset: float, ball_count: int) -> None:
         self.contact_offset = contact_offset
+        pattern = Pattern.from_params(params)
         self.arms = [
-            ArmPlanner(0, params.left, contact_offset, params.swing_time_s),
-            ArmPlanner(1, params.right, contact_offset, params.swing_time_s),
+            ArmPlanner(
+                i, contact_offset, params.swing_time_s, params.rest_time_s, pattern.rest_point(i)
+            )
+            for i in (0, 1)
         ]
         self.arrivals: list[Arrival] = []
         self.lanes: dict[int, int] = {}
         """lane (index of the nominal point pair) of each track"""
+        self.alpha = params.alpha
+        """α of eq. (3) in the last plans (given with each update: the observer owns it)"""
         self.configure(params, ball_count)
 
     def configure(self, params: PlannerParams, ball_count: int) -> None:
         self.params = params
-        self.alpha = params.alpha
-        """α of eq. (3) used for the plans (the observer's, when it learns α)"""
         self.ball_count = max(ball_count, 1)
-        self.arms[0].points = params.left
-        self.arms[1].points = params.right
+        self.pattern = pattern = Pattern.from_params(params)
         for a in self.arms:
             a.swing_time = params.swing_time_s
-        self._points = [
-            np.array([pt.position for pt in params.left]),
-            np.array([pt.position for pt in params.right]),
-        ]
-        self._normals = [
-            np.array([_unit(pt.normal) for pt in params.left]),
-            np.array([_unit(pt.normal) for pt in params.right]),
-        ]
+            a.rest_time = params.rest_time_s
+            a.rest = pattern.rest_point(a.index)
         # nominal points grouped by height: one descent computation per height
         self._heights = []
-        for pts in self._points:
+        for pts in pattern.points:
             zs = np.unique(pts[:, 2])
             self._heights.append([(float(z), np.flatnonzero(pts[:, 2] == z)) for z in zs])
 
@@ -278,8 +223,26 @@ class Planner:
             a.last_hit_t = -math.inf
             a.last_plan = None
             a.history.clear()
+            a.completed.clear()
         self.arrivals = []
         self.lanes = {}
+
+    def plan_at(self, arm: int, t: float, window: float) -> HitPlan | None:
+        """Racket ``arm``'s plan (current or last) whose impact time is within ``window`` [s]
+        of ``t`` (to compare a hit with what was planned)."""
+        a = self.arms[arm]
+        for cand in (a.plan, a.last_plan):
+            if cand is not None and abs(cand.t_hit - t) < window:
+                return cand
+        return None
+
+    def take_completed(self) -> list[HitPlan]:
+        """The plans that reached their impact time since the last call (oldest first)."""
+        out = []
+        for a in self.arms:
+            out += a.completed
+            a.completed = []
+        return out
 
     # -- prediction ----------------------------------------------------------------------------
 
@@ -292,7 +255,7 @@ class Planner:
             if dt is None:
                 continue
             p, v = flight.propagate(est.p, est.v, dt)
-            d = self._points[arm][lanes, :2] - p[:2]
+            d = self.pattern.points[arm][lanes, :2] - p[:2]
             dist = np.sqrt((d * d).sum(axis=1))
             k = int(np.argmin(dist))
             if best is None or dist[k] < best.distance:
@@ -315,12 +278,12 @@ class Planner:
         out.sort(key=lambda a: a.t)
         alive = {e.track for e in estimates}
         self.lanes = {k: v for k, v in self.lanes.items() if k in alive}
-        n_lanes = min(len(self._points[0]), len(self._points[1]))
+        n_lanes = self.pattern.lanes
         taken = {v for v in self.lanes.values() if v < n_lanes}
         for a in out:
             lane = self.lanes.get(a.track)
             if lane is None or lane >= n_lanes:
-                pts = self._points[a.arm][:n_lanes]
+                pts = self.pattern.points[a.arm][:n_lanes]
                 order = np.argsort(np.hypot(*(pts[:, :2] - a.p[:2]).T))
                 free = [int(k) for k in order if int(k) not in taken]
                 lane = free[0] if free else int(order[0])
@@ -328,20 +291,18 @@ class Planner:
             a.lane = lane
         return out
 
-
     # -- planning ------------------------------------------------------------------------------
 
     def _plan_hit(self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None) -> HitPlan:
         pp = self.params
-        other = 1 - arr.arm
-        target = self._points[other][arr.lane]
+        target = self.pattern.points[other(arr.arm)][arr.lane]
         F = nominal_flight_time(pp, arr.p, target)
         F = self._choose_flight_time(arr, arrivals, target, F, previous)
         v_out = flight.throw_velocity(arr.p, target, F)
         law = impact.normal_exact if pp.normal_law == "exact" else impact.normal_eq4
         n = law(arr.v, v_out)
-        n, limited = impact.limit_tilt(
-            n, self._normals[arr.arm][arr.lane], math.radians(pp.max_tilt_deg)
+        n, limited = rotate_towards(
+            n, self.pattern.normals[arr.arm][arr.lane], math.radians(pp.max_tilt_deg)
         )
         vn = impact.racket_normal_speed(arr.v, v_out, n, self.alpha)
         return HitPlan(
@@ -380,17 +341,17 @@ class Planner:
         """
         pp = self.params
         adjust = pp.flight_time_adjust_s
-        other = 1 - arr.arm
+        there = other(arr.arm)
         expected_t, expected_need = [], []
         for a in arrivals:
             if a.track == arr.track:
                 continue
-            if a.arm == other:
+            if a.arm == there:
                 t_e, p_e = a.t, a.p
             else:
-                t_e, p_e = a.t + F, self._points[other][a.lane]
+                t_e, p_e = a.t + F, self.pattern.points[there][a.lane]
             expected_t.append(t_e)
-            expected_need.append(move_time(pp, p_e, target) + _TIMING_MARGIN_S)
+            expected_need.append(move_time(pp, p_e, target) + pp.timing_margin_s)
         if adjust <= 0.0 or not expected_t:
             return F
         t_e = np.array(expected_t)
@@ -403,8 +364,9 @@ class Planner:
             f_prev = previous.flight_time
             if abs(f_prev - F) <= adjust + 1e-9 and room(f_prev) >= 0.0:
                 return f_prev  # hysteresis: keep a choice that still works
-        candidates = F + np.linspace(-adjust, adjust, round(2 * adjust / 0.005) + 1)
-        candidates = candidates[candidates > 0.2]
+        grid = round(2 * adjust / pp.flight_time_grid_s) + 1
+        candidates = F + np.linspace(-adjust, adjust, grid)
+        candidates = candidates[candidates > pp.min_flight_time_s]
         if len(candidates) == 0:
             return F
         rooms = np.array([room(f) for f in candidates])
@@ -414,8 +376,10 @@ class Planner:
             return float(c[np.argmin(np.abs(c - F))])
         return float(candidates[np.argmax(rooms)])
 
-    def update(self, t: float, estimates: list[BallEstimate]) -> None:
-        """Re-plan every racket's next hit from the current estimates."""
+    def update(self, t: float, estimates: list[BallEstimate], alpha: float) -> None:
+        """Re-plan every racket's next hit from the current estimates, with the model's α of
+        eq. (3) (the observer's: it owns the model α, and learns it if asked to)."""
+        self.alpha = alpha
         for a in self.arms:
             a.finish_if_done(t)
         arrivals = self.predict_arrivals(estimates)
@@ -426,12 +390,12 @@ class Planner:
             if a.committed(t):
                 self.lanes[current.track] = current.lane
                 arr = next((x for x in mine if x.track == current.track), None)
-                if arr is not None and abs(arr.t - current.t_hit) < 0.05:
+                if arr is not None and abs(arr.t - current.t_hit) < self.params.replan_tolerance_s:
                     a.set_plan(t, self._plan_hit(arr, arrivals, current))
                 continue
             chosen = None
             for x in mine:
-                if x.t < t + _MIN_LEAD_S:
+                if x.t < t + self.params.min_lead_s:
                     continue
                 if a.last_plan is not None:
                     need = move_time(self.params, a.last_plan.ball_hit, x.p, limit=True)

@@ -12,8 +12,9 @@ import re
 import tempfile
 from pathlib import Path
 
+from .bounds import MAX_PRESET_BYTES
+from .files import PROJECT_ROOT
 from .params import ParamError, Params, loads, to_json
-from .simulation import PROJECT_ROOT
 
 PRESET_DIR = PROJECT_ROOT / "presets"
 DEFAULT_PRESET = "three_ball_cascade"
@@ -32,6 +33,8 @@ def resolve(name_or_path: str, directory: Path = PRESET_DIR) -> Path:
     """A preset name (``one_ball``) or a path to a JSON file."""
     p = Path(name_or_path)
     if p.suffix == ".json" or os.sep in name_or_path or p.is_file():
+        if p.is_dir():
+            raise PresetError("", f"{name_or_path!r} is a directory, not a preset file")
         if not p.is_file():
             raise PresetError("", f"no preset file {name_or_path!r}")
         return p
@@ -45,6 +48,11 @@ def resolve(name_or_path: str, directory: Path = PRESET_DIR) -> Path:
 def load(name_or_path: str, directory: Path = PRESET_DIR) -> Params:
     path = resolve(name_or_path, directory)
     try:
+        size = path.stat().st_size
+        if size > MAX_PRESET_BYTES:
+            raise PresetError(
+                "", f"{path} is {size} bytes; a preset may have at most {MAX_PRESET_BYTES}"
+            )
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise PresetError("", f"cannot read {path}: {e}") from None

@@ -14,12 +14,13 @@ from pathlib import Path
 import dartpy as dart
 import numpy as np
 
-from .kinematics import ArmState, transform
-from .params import ArmParams, ParamError, RacketParams
+from .files import FileAccess
+from .kinematics import ArmState
+from .params import ArmParams, ParamError, RacketParams, RobotParams
+from .rotations import transform
 
 _RACKET_COLOR = np.array([0.75, 0.12, 0.1])
 _HANDLE_COLOR = np.array([0.55, 0.36, 0.2])
-_HANDLE_RADIUS = 0.013
 _ZERO = np.zeros(3)
 
 
@@ -34,9 +35,9 @@ def _isometry(T: np.ndarray) -> dart.math.Isometry3:
     return iso
 
 
-def load_skeleton(path: Path, name: str, key: str) -> dart.dynamics.Skeleton:
-    if not path.is_file():
-        raise RobotError(key, f"URDF file {str(path)!r} does not exist")
+def load_skeleton(path: Path, name: str, key: str, access: FileAccess) -> dart.dynamics.Skeleton:
+    """Parse a URDF (already checked by ``access``) after checking the meshes it names."""
+    access.urdf_meshes(path, key=key)
     loader = dart.utils.DartLoader()
     opts = loader.getOptions()
     opts.mDefaultRootJointType = dart.utils.DartLoaderRootJointType.FIXED
@@ -131,7 +132,7 @@ def _add_racket(
     dyn.setFrictionCoeff(1.0)
     if racket.handle_length_m > 0:
         handle = body.createShapeNode(
-            dart.dynamics.CylinderShape(_HANDLE_RADIUS, racket.handle_length_m)
+            dart.dynamics.CylinderShape(racket.handle_radius_m, racket.handle_length_m)
         )
         handle.setName(f"{name}_handle")
         T = transform((0.0, r + racket.handle_length_m / 2, 0.0), (np.pi / 2, 0.0, 0.0))
@@ -143,23 +144,19 @@ def _add_racket(
 
 
 def load_arms(
-    world: dart.simulation.World,
-    arms: dict[str, ArmParams],
-    racket: RacketParams,
-    root: Path,
+    world: dart.simulation.World, robot: RobotParams, access: FileAccess
 ) -> list[DartArm]:
     """Load the arms' URDFs into ``world`` (sharing skeletons where file and mount agree)."""
     skeletons: dict[tuple, dart.dynamics.Skeleton] = {}
     result = []
-    for name, arm in arms.items():
+    racket = robot.racket
+    for name, arm in (("left", robot.left), ("right", robot.right)):
         key = f"robot.{name}"
-        path = Path(arm.urdf)
-        if not path.is_absolute():
-            path = root / path
-        ident = (str(path.resolve()), tuple(arm.mount_xyz), tuple(arm.mount_rpy))
+        path = access.urdf(arm.urdf, key=f"{key}.urdf")
+        ident = (str(path), tuple(arm.mount_xyz), tuple(arm.mount_rpy))
         skel = skeletons.get(ident)
         if skel is None:
-            skel = load_skeleton(path, f"robot{len(skeletons)}", f"{key}.urdf")
+            skel = load_skeleton(path, f"robot{len(skeletons)}", f"{key}.urdf", access)
             mount = _isometry(transform(arm.mount_xyz, arm.mount_rpy))
             skel.getRootJoint().setTransformFromParentBodyNode(mount)
             world.addSkeleton(skel)
@@ -207,7 +204,7 @@ def load_arms(
         q_min = np.array([skel.getPositionLowerLimit(d) for d in dofs])
         q_max = np.array([skel.getPositionUpperLimit(d) for d in dofs])
         dq_max = np.array([skel.getVelocityUpperLimit(d) for d in dofs])
-        dq_max = np.where(np.isfinite(dq_max) & (dq_max > 0), dq_max, 2.0)
+        dq_max = np.where(np.isfinite(dq_max) & (dq_max > 0), dq_max, robot.default_velocity_limit)
         home = np.array(arm.home)
         outside = (home < q_min) | (home > q_max)
         if outside.any():

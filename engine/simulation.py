@@ -1,89 +1,50 @@
-"""The deterministic simulation: world → camera → observer → planner → controllers → world.
+"""The deterministic simulation loop: world → camera → observer → planner → controllers →
+world, one world tick at a time.
 
-``Simulation`` owns one of each and advances them one world tick at a time. It is not
-thread-safe; the background runner (engine.runner) owns one and feeds it parameter changes
-between ticks.
+``Simulation`` owns one of each part and only sequences them; the parts do the work (the
+world its DART bookkeeping, the metrics the counting). It is not thread-safe: the background
+runner (engine.runner) owns one and is the only thread that calls it.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from . import flight
 from .controller import ArmController, ControlInfo
+from .files import FileAccess
 from .launcher import Launcher
-from .metrics import HitEvent, Metrics
-from .observer import BallEstimate, Observer
-from .params import Params, changed_keys, field_meta
-from .planner import HitPlan, Planner, pattern_flight_time
+from .metrics import Metrics
+from .observer import Observer
+from .params import ParamError, Params, reset_keys
+from .pattern import other
+from .planner import HitPlan, Planner
+from .snapshot import ArmView, PathView, PlanView, Snapshot, VisualShape, frozen_array
 from .vision import Camera
-from .world import MAX_BALLS, Contact, World
+from .world import MAX_BALLS, World
 
-PROJECT_ROOT = Path(__file__).resolve().parent.parent
-_HIT_DEBOUNCE_S = 0.05
-_TIMING_CAP = 2_000_000
-
-
-@dataclass
-class ArmView:
-    """One arm's part of a snapshot."""
-
-    plan: HitPlan | None
-    reference: np.ndarray
-    manipulability: float
-    nu1: float
-    nu2: float
-    qp_us: float
-    position_error: float
+PATH_HORIZON_S = 2.5
+"""a predicted path is drawn at most this far ahead [s]"""
 
 
-@dataclass
-class VisualShape:
-    """A drawable shape fixed to one of the world's bodies (static description)."""
-
-    body: int
-    """index into Snapshot.body_transforms"""
-    kind: str
-    """'box', 'cylinder' or 'sphere'"""
-    size: tuple[float, ...]
-    """box: (x, y, z); cylinder: (radius, height); sphere: (radius,)"""
-    offset: np.ndarray
-    """4×4 transform of the shape in its body's frame"""
-    color: tuple[float, float, float]
-
-
-@dataclass
-class Snapshot:
-    """Everything the dashboard draws, copied out of the engine at one instant."""
-
-    t: float
-    body_transforms: list[np.ndarray]
-    ball_positions: np.ndarray
-    ball_active: np.ndarray
-    estimates: list[BallEstimate]
-    arms: list[ArmView]
-    hits: int
-    hits_per_arm: list[int]
-    drops: int
-    consecutive: int
-    max_consecutive: int
-    qp_failures: int
-    last_impact_error_mm: float | None
-    warning: str
-    pattern_flight_time: float
-    world_version: int
-    """changes whenever the world is rebuilt (its bodies and shapes may differ)"""
-    shapes: list[VisualShape]
-    """the drawable shapes of this world (the same list while the world is the same)"""
-    extra: dict = field(default_factory=dict)
+def _plan_view(plan: HitPlan | None) -> PlanView | None:
+    if plan is None:
+        return None
+    return PlanView(
+        plan.track,
+        float(plan.t_hit),
+        frozen_array(plan.ball_hit),
+        frozen_array(plan.v_out),
+        frozen_array(plan.normal),
+        float(plan.flight_time),
+    )
 
 
 class Simulation:
-    def __init__(self, params: Params, *, seed: int = 0, root: Path = PROJECT_ROOT) -> None:
-        self.root = root
+    def __init__(self, params: Params, *, seed: int = 0, access: FileAccess | None = None) -> None:
+        self.access = access or FileAccess()
         self.seed = seed
         self.params = params
         self.world_version = 0
@@ -93,7 +54,9 @@ class Simulation:
     # -- construction --------------------------------------------------------------------------
 
     def _build(self, params: Params) -> None:
-        self.world = World(params, self.root)
+        world = World(params, self.access)
+        params.check_robot([len(arm.dofs) for arm in world.arms])
+        self.world = world
         rp = params.robot.racket
         offset = params.world.ball_radius_m + rp.blade_thickness_m / 2
         self.contact_offset = offset
@@ -102,7 +65,6 @@ class Simulation:
         self.observer = Observer(
             params.observer,
             alpha=params.planner.alpha,
-            learning_rate=params.planner.alpha_learning_rate,
             ball_radius=params.world.ball_radius_m,
             blade_radius=rp.blade_radius_m,
             blade_half_thickness=rp.blade_thickness_m / 2,
@@ -110,16 +72,10 @@ class Simulation:
         self.planner = Planner(params.planner, contact_offset=offset, ball_count=params.balls.count)
         self.controllers = [
             ArmController(params.controller, len(arm.dofs), blade_radius=rp.blade_radius_m)
-            for arm in self.world.arms
+            for arm in world.arms
         ]
         self.launcher = Launcher(params)
-        self._bodies = [
-            skel.getBodyNode(j)
-            for skel in self.world.skeletons + self.world.balls
-            for j in range(skel.getNumBodyNodes())
-        ]
         self.world_version += 1
-        self.shapes = self._visual_shapes()
 
     def reset(self) -> None:
         """Back to t = 0: arms at home, balls parked and scheduled, counters cleared."""
@@ -130,15 +86,11 @@ class Simulation:
         self.observer.reset()
         self.planner.reset()
         self.launcher.reset()
-        self.metrics = Metrics()
-        self._last_contact = np.full(MAX_BALLS, -np.inf)
+        self.metrics = Metrics(self.params.metrics)
         self._infos: list[ControlInfo | None] = [None, None]
         self._refs = None
         self.warning = ""
-        self._last_error_mm: float | None = None
         self._relaunch_at: dict[int, float] = {}
-        self._aimed: dict[int, tuple[int, np.ndarray]] = {}
-        """per ball: the racket its last throw was aimed at, and the point"""
         self.wall_time = 0.0
         for c in self.controllers:
             c.failures = 0
@@ -146,19 +98,22 @@ class Simulation:
 
     def apply(self, params: Params) -> list[str]:
         """Take a new parameter tree. Live keys act from the next tick; keys marked ``reset``
-        rebuild the world, so they wait for :meth:`reset` — returned here so the caller can
+        rebuild the world, so they wait for :meth:`rebuild` — returned here so the caller can
         say so."""
-        changed = changed_keys(self.params, params)
-        needs_reset = [k for k in changed if field_meta(k).reset]
+        needs_reset = reset_keys(self.params, params)
         self.params = params
         self.world.configure(params)
         self.camera.configure(params.vision)
-        self.observer.configure(
-            params.observer, params.planner.alpha, params.planner.alpha_learning_rate
-        )
+        self.observer.configure(params.observer, params.planner.alpha)
         self.planner.configure(params.planner, params.balls.count)
-        for c in self.controllers:
-            c.configure(params.controller)
+        try:
+            params.check_robot([len(arm.dofs) for arm in self.world.arms])
+        except ParamError:
+            pass  # per-joint lists for the robot a pending reset brings: they wait for it
+        else:
+            for c in self.controllers:
+                c.configure(params.controller)
+        self.metrics.configure(params.metrics)
         old_count = self.launcher.count
         self.launcher.configure(params)
         if params.balls.count != old_count:
@@ -192,58 +147,30 @@ class Simulation:
         for fr in frames:
             self.observer.on_frame(fr.t_capture, fr.points)
         if frames:
-            self.planner.alpha = self.observer.alpha
-            self.planner.update(t, self.observer.estimates(t))
+            self.planner.update(t, self.observer.estimates(t), self.observer.alpha)
         refs = self.planner.references(t)
         self._refs = refs
         for i, ctrl in enumerate(self.controllers):
-            dq, info = ctrl.step(states[i], refs[i], states[1 - i])
+            dq, info = ctrl.step(states[i], refs[i], states[other(i)])
             self._infos[i] = info
+            self.metrics.qp(info.qp_seconds, info.found)
             if not info.found:
-                self.metrics.qp_failures += 1
                 self.warning = (
                     f"t={t:.3f} s: {world.arms[i].name} arm QP failed ({info.message}); holding"
                 )
-            self.metrics.qp_ns.append(int(info.qp_seconds * 1e9))
             world.command(i, dq)
         t_control = time.perf_counter_ns()
         contacts = world.step()
-        self._count(contacts)
+        t = world.time
+        self.metrics.racket_contacts(
+            t,
+            ((c.ball, c.arm, c.ball_position) for c in contacts if c.arm is not None),
+            self.planner,
+        )
+        self.metrics.plans_completed(self.planner.take_completed())
         self._drops_and_launches()
         t_end = time.perf_counter_ns()
-        m = self.metrics
-        m.ticks += 1
-        m.tick_ns.append(t_end - t_start)
-        m.control_ns.append(t_control - t_start)
-        if len(m.tick_ns) > _TIMING_CAP:
-            del m.tick_ns[: _TIMING_CAP // 2], m.control_ns[: _TIMING_CAP // 2]
-            del m.qp_ns[:_TIMING_CAP]
-
-    def _count(self, contacts: list[Contact]) -> None:
-        t = self.world.time
-        for c in contacts:
-            if c.arm is None:
-                continue
-            fresh = t - self._last_contact[c.ball] > _HIT_DEBOUNCE_S
-            self._last_contact[c.ball] = t
-            if not fresh:
-                continue
-            pos = self.world.ball_position(c.ball).copy()
-            ap = self.planner.arms[c.arm]
-            plan = None
-            for cand in (ap.plan, ap.last_plan):
-                if cand is not None and abs(cand.t_hit - t) < 0.1:
-                    plan = cand
-                    break
-            error = float(np.linalg.norm(pos - plan.ball_hit)) if plan is not None else None
-            self._last_error_mm = error * 1000 if error is not None else None
-            landing = None
-            aimed = self._aimed.pop(c.ball, None)
-            if aimed is not None and aimed[0] == c.arm:
-                landing = float(np.hypot(*(pos[:2] - aimed[1][:2])))
-            if plan is not None:
-                self._aimed[c.ball] = (1 - c.arm, plan.target)
-            self.metrics.hit(HitEvent(t, c.arm, c.ball, pos, error, landing))
+        self.metrics.tick(t_end - t_start, t_control - t_start)
 
     def _drops_and_launches(self) -> None:
         world = self.world
@@ -251,8 +178,7 @@ class Simulation:
         for i in np.flatnonzero(world.active):
             if world.out_of_play(i):
                 world.park_ball(i)
-                self._aimed.pop(i, None)
-                self.metrics.drop(t)
+                self.metrics.drop(t, int(i))
                 self.warning = f"t={t:.2f} s: ball {i} dropped"
                 self._relaunch_at[i] = t + self.params.balls.relaunch_delay_s
         for i, t_re in list(self._relaunch_at.items()):
@@ -307,7 +233,7 @@ class Simulation:
             balls=self.params.balls.count, sim_time=self.time, wall_time=self.wall_time
         )
         out["seed"] = self.seed
-        measured = self.observer.alpha_measured
+        measured = self.observer.alpha_measured.median()
         out["launches"] = self.launcher.launches
         out["tracks"] = {
             "impacts_modelled": self.observer.impacts_modelled,
@@ -315,54 +241,42 @@ class Simulation:
         }
         out["alpha"] = {
             "model": round(self.observer.alpha, 4),
-            "measured": round(float(np.median(measured)), 4) if measured else None,
+            "measured": round(measured, 4) if measured is not None else None,
         }
-        flights = [p.flight_time for a in self.planner.arms for p in a.history]
-        out["flight_time_s"]["planned"] = round(float(np.median(flights)), 4) if flights else None
         return out
 
-    def visual_shapes(self) -> list[VisualShape]:
+    @property
+    def shapes(self) -> tuple[VisualShape, ...]:
         """The drawable shapes of the current world (also in every snapshot)."""
-        return self.shapes
+        return self.world.shapes
 
-    def _visual_shapes(self) -> list[VisualShape]:
-        shapes = []
-        for b, body in enumerate(self._bodies):
-            for sn in body.getShapeNodes():
-                if not sn.hasVisualAspect():
-                    continue
-                shape = sn.getShape()
-                kind = shape.getType()
-                if kind == "BoxShape":
-                    entry = ("box", tuple(shape.getSize()))
-                elif kind == "CylinderShape":
-                    entry = ("cylinder", (shape.getRadius(), shape.getHeight()))
-                elif kind == "SphereShape":
-                    entry = ("sphere", (shape.getRadius(),))
-                else:
-                    continue
-                rgba = sn.getVisualAspect().getRGBA()
-                shapes.append(
-                    VisualShape(
-                        b,
-                        entry[0],
-                        entry[1],
-                        sn.getRelativeTransform().matrix().copy(),
-                        (float(rgba[0]), float(rgba[1]), float(rgba[2])),
-                    )
-                )
-        return shapes
+    def _paths(self, t: float) -> tuple[PathView, ...]:
+        plans = {a.plan.track: a.plan for a in self.planner.arms if a.plan is not None}
+        pattern = self.planner.pattern
+        z_hit = float(np.mean(np.concatenate([pts[:, 2] for pts in pattern.points])))
+        out = []
+        for est in self.observer.estimates(t):
+            plan = plans.get(est.track)
+            if plan is not None and plan.t_hit > est.t:
+                duration = float(plan.t_hit - est.t)
+            else:
+                duration = flight.descent_time(est.p, est.v, z_hit) or 0.0
+            duration = min(duration, PATH_HORIZON_S)
+            if duration > 1e-3:
+                out.append(PathView(est.track, frozen_array(est.p), frozen_array(est.v), duration))
+        return tuple(out)
 
     def snapshot(self) -> Snapshot:
+        """A frozen copy of what the dashboard draws (call it from the engine's thread)."""
         t = self.time
         arms = []
         for i, ap in enumerate(self.planner.arms):
             info = self._infos[i]
-            ref = self._refs[i].p.copy() if self._refs is not None else self.states[i].p_racket
+            ref = self._refs[i].p if self._refs is not None else self.states[i].p_racket
             arms.append(
                 ArmView(
-                    plan=ap.plan,
-                    reference=ref,
+                    plan=_plan_view(ap.plan),
+                    reference=frozen_array(ref),
                     manipulability=info.manipulability if info else 0.0,
                     nu1=info.nu1_norm if info else 0.0,
                     nu2=info.nu2_norm if info else 0.0,
@@ -371,22 +285,23 @@ class Simulation:
                 )
             )
         m = self.metrics
+        world = self.world
         return Snapshot(
             t=t,
-            body_transforms=[b.getWorldTransform().matrix() for b in self._bodies],
-            ball_positions=np.array([self.world.ball_position(i) for i in range(MAX_BALLS)]),
-            ball_active=self.world.active.copy(),
-            estimates=self.observer.estimates(t),
-            arms=arms,
-            hits=len(m.hits),
-            hits_per_arm=m.hits_per_arm(),
-            drops=len(m.drops),
+            body_transforms=world.body_transforms(),
+            ball_positions=frozen_array([world.ball_position(i) for i in range(MAX_BALLS)]),
+            ball_active=np.array(world.active, dtype=bool),
+            paths=self._paths(t),
+            arms=tuple(arms),
+            hits=m.hits,
+            hits_per_arm=tuple(m.hits_per_arm),
+            drops=m.drops,
             consecutive=m.consecutive,
             max_consecutive=m.max_consecutive,
             qp_failures=m.qp_failures,
-            last_impact_error_mm=self._last_error_mm,
+            last_impact_error_mm=m.last_impact_error_mm,
             warning=self.warning,
-            pattern_flight_time=pattern_flight_time(self.params.planner),
+            pattern_flight_time=self.planner.pattern.flight_time,
             world_version=self.world_version,
-            shapes=self.shapes,
+            shapes=world.shapes,
         )

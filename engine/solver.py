@@ -1,13 +1,14 @@
-"""Solving the QP: the problem is a ``qpsolvers.Problem``, the solver selectable, warm-started.
+"""Solving the QP: the problem is a plain ``qpsolvers.Problem``, the solver selectable,
+warm-started. Each solver's own data layout lives here and nowhere else.
 
 ``quadprog`` and ``proxqp`` go through ``qpsolvers.solve_problem`` with the previous solution
 as ``initvals``. For the two solvers that run every tick the wrapper's per-call work costs
 more than the solve itself, so they are called through their own APIs on the same problem:
 ``osqp`` keeps one workspace per arm and only updates its numbers (fixed sparsity pattern,
 warm-started; qpsolvers re-runs OSQP's setup on every call), ``daqp`` gets the constraints
-stacked the way it wants them and the previous solution as its primal start. The results are
-the same (tests/test_qp.py checks every solver against DAQP); ``tools/bench.py`` measures the
-times.
+stacked the way it wants them (:func:`daqp_form`) and the previous solution as its primal
+start. The results are the same (tests/test_qp.py checks every solver against DAQP);
+``tools/bench.py`` measures the times.
 """
 
 from __future__ import annotations
@@ -76,16 +77,7 @@ class QPSolver:
     def _solve_daqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
         import daqp
 
-        stacked = getattr(pb, "C", None) is not None
-        if stacked:  # engine.tasks.StackedProblem: already in DAQP's form
-            C, upper, lower, sense = pb.C, pb.upper, pb.lower, pb.sense
-        else:
-            m_ineq = pb.G.shape[0]
-            C = np.vstack((pb.G, pb.A))
-            upper = np.concatenate((pb.ub, pb.h, pb.b))
-            lower = np.concatenate((pb.lb, np.full(m_ineq, -1e30), pb.b))
-            sense = np.zeros(upper.size, dtype=np.intc)
-            sense[pb.q.size + m_ineq :] = 5  # equality rows
+        C, upper, lower, sense = daqp_form(pb)
         start = self._x if self._x is not None and self._x.size == pb.q.size else None
         x, _obj, exitflag, _info = daqp.solve(
             pb.P, pb.q, C, upper, lower, sense, primal_start=start
@@ -142,6 +134,25 @@ class QPSolver:
         if not status.startswith("solved"):
             return None
         return res.x
+
+
+DAQP_INFINITY = 1e30
+"""DAQP's stand-in for an absent bound"""
+DAQP_EQUALITY = 5
+"""DAQP's sense code of an equality row (0: an inequality)"""
+
+
+def daqp_form(pb: qpsolvers.Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(C, upper, lower, sense) with ``lower ≤ (x, C x) ≤ upper``, C = [G; A], as DAQP takes
+    a problem: simple bounds first, then the inequality rows (no lower bound), then the
+    equality rows (upper = lower = b)."""
+    m_ineq = pb.G.shape[0]
+    C = np.vstack((pb.G, pb.A))
+    upper = np.concatenate((pb.ub, pb.h, pb.b))
+    lower = np.concatenate((pb.lb, np.full(m_ineq, -DAQP_INFINITY), pb.b))
+    sense = np.zeros(upper.size, dtype=np.intc)
+    sense[pb.q.size + m_ineq :] = DAQP_EQUALITY
+    return C, upper, lower, sense
 
 
 def _dense_columns(pb: qpsolvers.Problem) -> np.ndarray:

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import dartpy as dart
 import numpy as np
 
+from .files import FileAccess
 from .params import ParamError, Params
 from .robot import DartArm, load_arms
+from .snapshot import VisualShape, frozen_array
 
 MAX_BALLS = 5
 _PARK_Z = -50.0
@@ -29,7 +30,7 @@ BALL_COLORS = (
 )
 
 
-@dataclass
+@dataclass(frozen=True)
 class Contact:
     """A ball touching something during the last step."""
 
@@ -37,6 +38,9 @@ class Contact:
     arm: int | None
     """index of the racket it touches, None for anything else"""
     position: np.ndarray
+    """the contact point [m]"""
+    ball_position: np.ndarray
+    """the ball's centre [m]"""
 
 
 _DETECTORS = {
@@ -50,19 +54,14 @@ _DETECTORS = {
 class World:
     """DART world; see the module docstring."""
 
-    def __init__(self, params: Params, root: Path) -> None:
+    def __init__(self, params: Params, access: FileAccess | None = None) -> None:
         wp = params.world
         self.dt = wp.dt_s
         self.world = dart.simulation.World()
         self.world.setTimeStep(wp.dt_s)
         self.world.setGravity([0.0, 0.0, -9.81])
         self.world.setCollisionDetector(_DETECTORS[wp.collision_detector]())
-        self.arms: list[DartArm] = load_arms(
-            self.world,
-            {"left": params.robot.left, "right": params.robot.right},
-            params.robot.racket,
-            root,
-        )
+        self.arms: list[DartArm] = load_arms(self.world, params.robot, access or FileAccess())
         self.skeletons = []
         for arm in self.arms:
             if all(arm.skeleton is not s for s in self.skeletons):
@@ -104,6 +103,13 @@ class World:
         for a, arm in enumerate(self.arms):
             self._frame_owner[arm.blade.getName()] = ("racket", a)
         self._drag_k = 0.0
+        self.bodies = [
+            skel.getBodyNode(j)
+            for skel in self.skeletons + self.balls
+            for j in range(skel.getNumBodyNodes())
+        ]
+        """every body, robot first, then one per ball (the order of body_transforms)"""
+        self.shapes = self._visual_shapes()
         self.configure(params)
         self.reset()
 
@@ -190,15 +196,57 @@ class World:
             for x, y in ((a, b), (b, a)):
                 if x is not None and x[0] == "ball":
                     arm = y[1] if (y is not None and y[0] == "racket") else None
-                    contacts.append(Contact(x[1], arm, np.array(c.point)))
+                    ball = x[1]
+                    contacts.append(
+                        Contact(ball, arm, np.array(c.point), self.ball_position(ball).copy())
+                    )
         return contacts
 
+    # -- what the dashboard draws --------------------------------------------------------------
 
-def check_params(params: Params, root: Path) -> None:
-    """Load the robot once to check a tree's reset-time parameters (raises ParamError)."""
+    def body_transforms(self) -> np.ndarray:
+        """(bodies, 4, 4) world transforms of :attr:`bodies` (a read-only copy)."""
+        return frozen_array([b.getWorldTransform().matrix() for b in self.bodies])
+
+    def _visual_shapes(self) -> tuple[VisualShape, ...]:
+        """The drawable shapes of the world (boxes, cylinders and spheres)."""
+        shapes = []
+        for b, body in enumerate(self.bodies):
+            for sn in body.getShapeNodes():
+                if not sn.hasVisualAspect():
+                    continue
+                shape = sn.getShape()
+                kind = shape.getType()
+                if kind == "BoxShape":
+                    entry = ("box", tuple(float(x) for x in shape.getSize()))
+                elif kind == "CylinderShape":
+                    entry = ("cylinder", (float(shape.getRadius()), float(shape.getHeight())))
+                elif kind == "SphereShape":
+                    entry = ("sphere", (float(shape.getRadius()),))
+                else:
+                    continue
+                rgba = sn.getVisualAspect().getRGBA()
+                shapes.append(
+                    VisualShape(
+                        b,
+                        entry[0],
+                        entry[1],
+                        frozen_array(sn.getRelativeTransform().matrix()),
+                        (float(rgba[0]), float(rgba[1]), float(rgba[2])),
+                    )
+                )
+        return tuple(shapes)
+
+
+def check_params(params: Params, access: FileAccess | None = None) -> list[int]:
+    """Build the world once to check a tree's reset-time parameters and that the tree fits
+    the robot; returns the arms' joint counts (raises ParamError naming the key)."""
     try:
-        World(params, root)
+        world = World(params, access)
     except ParamError:
         raise
     except Exception as e:  # DART's own errors
         raise ParamError("robot", f"could not build the world: {e}") from e
+    joints = [len(arm.dofs) for arm in world.arms]
+    params.check_robot(joints)
+    return joints

@@ -1,7 +1,5 @@
 """Impacts in DART follow the report's eq. (3)."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -9,8 +7,6 @@ from engine import impact
 from engine.flight import GRAVITY
 from engine.params import Params, with_value
 from engine.world import World
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def bounce(world: World, arm: int, v_in: np.ndarray, dq: np.ndarray, alpha: float):
@@ -43,7 +39,7 @@ def bounce(world: World, arm: int, v_in: np.ndarray, dq: np.ndarray, alpha: floa
 @pytest.mark.parametrize("alpha", [0.85, 0.6])
 def test_dart_impact_matches_eq3_within_one_percent(alpha):
     params = with_value(Params(), "world.alpha", alpha)
-    world = World(params, ROOT)
+    world = World(params)
     rng = np.random.default_rng(3)
     worst = 0.0
     cases = 0
@@ -99,11 +95,25 @@ def test_eq4_is_the_mirror_bisector():
     assert np.degrees(np.arccos(n[2])) == pytest.approx(10.0)
 
 
-def test_tilt_limit():
-    nominal = np.array([0.0, 0.0, 1.0])
-    n = np.array([np.sin(0.6), 0.0, np.cos(0.6)])
-    limited, was = impact.limit_tilt(n, nominal, 0.3)
-    assert was
-    assert np.arccos(limited @ nominal) == pytest.approx(0.3)
-    same, was = impact.limit_tilt(n, nominal, 0.7)
-    assert not was and np.allclose(same, n)
+def test_the_rebound_jacobian_is_the_derivative_of_eq3():
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        v, vr, alpha = rng.normal(size=3), rng.normal(size=3), rng.uniform(0.2, 1.0)
+        eps = 1e-6
+        fd = np.array(
+            [
+                (
+                    impact.rebound(v + eps * e, vr, n, alpha)
+                    - impact.rebound(v - eps * e, vr, n, alpha)
+                )
+                / (2 * eps)
+                for e in np.eye(3)
+            ]
+        ).T
+        np.testing.assert_allclose(impact.rebound_jacobian(n, alpha), fd, atol=1e-8)
+        # tangential velocity kept, normal velocity from eq. (3)
+        out = impact.rebound(v, vr, n, alpha)
+        np.testing.assert_allclose(out - (out @ n) * n, v - (v @ n) * n, atol=1e-12)
+        assert out @ n == pytest.approx(v @ n + (1 + alpha) * (vr @ n - v @ n))

@@ -1,7 +1,5 @@
 """Jacobians and the manipulability gradient against finite differences on the real DART arm."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -10,19 +8,17 @@ from engine.kinematics import (
     manipulability,
     manipulability_gradient,
     manipulability_gradient_reference,
-    normal_error,
-    quat_from_matrix,
 )
 from engine.params import Params
+from engine.rotations import normal_error, quat_from_matrices
 from engine.world import World
 
-ROOT = Path(__file__).resolve().parent.parent
 EPS = 1e-6
 
 
 @pytest.fixture(scope="module")
 def world():
-    return World(Params(), ROOT)
+    return World(Params())
 
 
 def configurations(arm, k=5, seed=0):
@@ -35,7 +31,7 @@ def configurations(arm, k=5, seed=0):
 
 def rotation_log(R):
     """Rotation vector of R (small angles)."""
-    q = quat_from_matrix(R)
+    q = quat_from_matrices(R)
     return 2.0 * q[1:] * np.sign(q[0])
 
 

@@ -103,8 +103,8 @@ def post_impact_error(impact_mode: str, seconds=12.0, seed=4):
     t_hit = None
     while sim.time < seconds:
         sim.step()
-        if len(sim.metrics.hits) > last_hits:
-            last_hits = len(sim.metrics.hits)
+        if sim.metrics.hits > last_hits:
+            last_hits = sim.metrics.hits
             t_hit = sim.time
         if t_hit is not None and sim.time - t_hit < 0.06 and sim.world.active[0]:
             ests = sim.observer.estimates(sim.time)
@@ -141,7 +141,7 @@ def test_observer_measures_the_worlds_alpha_and_can_learn_it():
     measured = sim.summary()["alpha"]
     assert measured["model"] == 0.85  # not learning by default
     assert measured["measured"] == pytest.approx(0.765, abs=0.015)
-    learning = Simulation(with_value(params, "planner.alpha_learning_rate", 0.3), seed=2)
+    learning = Simulation(with_value(params, "observer.alpha_learning_rate", 0.3), seed=2)
     learning.run(12.0)
     assert learning.summary()["alpha"]["model"] == pytest.approx(0.765, abs=0.02)
     assert learning.planner.alpha == learning.observer.alpha

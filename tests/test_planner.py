@@ -29,7 +29,7 @@ def test_hit_plan_sends_the_ball_to_the_other_racket():
     pp = PlannerParams()
     planner = Planner(pp, contact_offset=OFFSET, ball_count=1)
     est = incoming(0, 0.0, 0.4, pp.left[1].position)
-    planner.update(0.0, [est])
+    planner.update(0.0, [est], pp.alpha)
     plan = planner.arms[0].plan
     assert plan is not None and planner.arms[1].plan is None
     assert plan.t_hit == pytest.approx(0.4)
@@ -48,7 +48,7 @@ def test_hit_plan_sends_the_ball_to_the_other_racket():
 def test_eq4_law_is_selectable():
     pp = PlannerParams(normal_law="eq4")
     planner = Planner(pp, contact_offset=OFFSET, ball_count=1)
-    planner.update(0.0, [incoming(0, 0.0, 0.4, pp.left[1].position, (0.0, 0.3))])
+    planner.update(0.0, [incoming(0, 0.0, 0.4, pp.left[1].position, (0.0, 0.3))], pp.alpha)
     plan = planner.arms[0].plan
     np.testing.assert_allclose(plan.normal, impact.normal_eq4(plan.v_in, plan.v_out))
     # the normal component still follows eq. (3)
@@ -62,7 +62,7 @@ def test_reference_is_a_smooth_timed_sinusoid_through_the_impact():
     est = incoming(0, 0.0, 0.5, pp.left[0].position)
     arm = planner.arms[0]
     arm.start(0.0, *arm.rest_pose())
-    planner.update(0.0, [est])
+    planner.update(0.0, [est], pp.alpha)
     plan = arm.plan
     dt = 1e-4
     ts = np.arange(0.0, plan.t_hit + pp.swing_time_s / 2 - dt, dt)
@@ -84,12 +84,12 @@ def test_two_balls_due_together_get_one_racket_hit_not_two():
     planner = Planner(pp, contact_offset=OFFSET, ball_count=2)
     a = incoming(0, 0.0, 0.40, pp.left[0].position)
     b = incoming(1, 0.0, 0.45, pp.left[2].position)
-    planner.update(0.0, [a, b])
+    planner.update(0.0, [a, b], pp.alpha)
     arm = planner.arms[0]
     assert arm.plan.track == 0
     # after the first hit, the second ball is too close to reach: it is not planned
     for t in np.arange(0.0, 0.47, 0.005):
-        planner.update(float(t), [a, b] if t < 0.40 else [b])
+        planner.update(float(t), [a, b] if t < 0.40 else [b], pp.alpha)
         if arm.plan is not None and t > 0.40 + pp.swing_time_s / 2:
             assert arm.plan.track != 1
     assert [p.track for p in arm.history] == [0]
@@ -104,7 +104,7 @@ def test_throw_timing_leaves_room_at_the_other_racket():
     busy = t_hit + pp.flight_time_s + 0.02  # would arrive 20 ms after the thrown ball
     a = incoming(0, 0.0, t_hit, pp.left[1].position)
     b = incoming(1, 0.0, busy, pp.right[1].position, (0.0, -0.8))
-    planner.update(0.0, [a, b])
+    planner.update(0.0, [a, b], pp.alpha)
     plan = planner.arms[0].plan
     need = move_time(pp, np.array(pp.right[1].position), np.array(pp.right[1].position))
     assert abs(plan.t_hit + plan.flight_time - busy) >= need
@@ -116,7 +116,7 @@ def test_no_racket_is_given_two_hits_closer_than_it_can_move_between():
     sim = Simulation(params, seed=7)
     sim.run(25.0)
     pp = params.planner
-    assert len(sim.metrics.hits) > 100
+    assert sim.metrics.hits > 100
     for arm in sim.planner.arms:
         plans = arm.history
         assert len(plans) > 50
@@ -133,5 +133,5 @@ def test_both_laws_and_the_flight_time_are_tunable_live():
     assert sim.apply(p) == []  # no reset needed
     assert sim.planner.params.normal_law == "eq4"
     sim.run(3.0)
-    flights = {round(x.flight_time, 3) for x in sim.planner.arms[0].history[-2:]}
+    flights = {round(x.flight_time, 3) for x in list(sim.planner.arms[0].history)[-2:]}
     assert flights == {0.7}

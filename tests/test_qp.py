@@ -1,33 +1,24 @@
 """The per-arm QP of §III-B: its form, its limits, its slacks and its solvers."""
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 import qpsolvers
 
 from engine.controller import ArmController
+from engine.kinematics import Reference
+from engine.limits import BladeHeight, JointLimits, Separation
 from engine.params import ControllerParams, Params
-from engine.planner import Reference
+from engine.qp import build_qp
 from engine.solver import QPSolver, SolverUnavailable
-from engine.tasks import (
-    JointLimits,
-    NormalTask,
-    PositionTask,
-    Separation,
-    Weights,
-    Workspace,
-    build_qp,
-)
+from engine.tasks import NormalTask, PositionTask
 from engine.world import World
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture()
 def world():
-    return World(Params(), ROOT)
+    return World(Params())
 
 
 def reference_at(state, offset=(0.0, 0.0, 0.0), normal=None):
@@ -35,17 +26,14 @@ def reference_at(state, offset=(0.0, 0.0, 0.0), normal=None):
     return Reference(state.p_racket + np.asarray(offset), np.zeros(3), n, np.zeros(3))
 
 
-def parts(cp: ControllerParams, n=7, blade=0.075):
-    tasks = [PositionTask(cp.k1), NormalTask(cp.k1_orientation)]
-    limits = [
-        JointLimits(n, cp.joint_margin_rad),
-        Separation(cp.separation_m, blade),
-        Workspace(cp.racket_z_min_m),
-    ]
-    weights = Weights(
-        np.array(cp.joint_weights), cp.w1, cp.w2, cp.manipulability_weight, cp.k2, cp.velocity_scale
-    )
-    return tasks, limits, weights
+def qp(cp: ControllerParams, state, ref, other=None, n=7, blade=0.075):
+    """The controller's tasks and limits, targets set to ``ref``, built into one QP."""
+    tasks = [PositionTask(), NormalTask()]
+    for task in tasks:
+        task.set_target(ref)
+    limits = [JointLimits(n), Separation(blade), BladeHeight()]
+    built = build_qp(tasks, limits, state, other, cp)
+    return built.problem, built.layout
 
 
 def test_qp_has_the_reports_form(world):
@@ -53,8 +41,7 @@ def test_qp_has_the_reports_form(world):
     s = world.arms[0].read_state()
     other = world.arms[1].read_state()
     ref = reference_at(s, (0.05, 0.0, 0.02))
-    tasks, limits, weights = parts(cp)
-    pb, lay = build_qp(tasks, limits, s, ref, weights, other)
+    pb, lay = qp(cp, s, ref, other)
     assert (lay.n, lay.n_eq, lay.n_ineq) == (7, 5, 16)
     assert pb.P.shape == (28, 28) and np.allclose(pb.P, np.diag(np.diag(pb.P)))
     np.testing.assert_allclose(np.diag(pb.P)[lay.dq], 2 * np.array(cp.joint_weights))
@@ -80,9 +67,8 @@ def test_qp_has_the_reports_form(world):
 def test_build_qp_is_pure(world):
     s = world.arms[0].read_state()
     ref = reference_at(s, (0.03, 0.01, 0.0))
-    tasks, limits, weights = parts(ControllerParams())
-    a, _ = build_qp(tasks, limits, s, ref, weights)
-    b, _ = build_qp(tasks, limits, s, ref, weights)
+    a, _ = qp(ControllerParams(), s, ref)
+    b, _ = qp(ControllerParams(), s, ref)
     for name in ("P", "q", "G", "h", "A", "b", "lb", "ub"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
 
@@ -90,8 +76,7 @@ def test_build_qp_is_pure(world):
 def test_feasible_task_needs_no_slack(world):
     s = world.arms[0].read_state()
     ref = reference_at(s, (0.01, 0.0, 0.0))
-    tasks, limits, weights = parts(ControllerParams())
-    pb, lay = build_qp(tasks, limits, s, ref, weights, world.arms[1].read_state())
+    pb, lay = qp(ControllerParams(), s, ref, world.arms[1].read_state())
     x = qpsolvers.solve_problem(pb, solver="daqp").x
     target = pb.b[:3]
     achieved = s.J[:3] @ x[lay.dq]
@@ -103,8 +88,7 @@ def test_feasible_task_needs_no_slack(world):
 def test_slack_absorbs_an_infeasible_task(world):
     s = world.arms[0].read_state()
     ref = reference_at(s, (3.0, 0.0, 0.0))  # far out of reach and too fast
-    tasks, limits, weights = parts(ControllerParams())
-    pb, lay = build_qp(tasks, limits, s, ref, weights)
+    pb, lay = qp(ControllerParams(), s, ref)
     x = qpsolvers.solve_problem(pb, solver="daqp").x
     dq = x[lay.dq]
     assert np.linalg.norm(x[lay.nu1]) > 1.0  # the slack takes what the joints cannot
@@ -119,9 +103,8 @@ def test_inequality_wins_over_the_equality_task(world):
     position task gives way through ν₁."""
     s = world.arms[0].read_state()
     cp = replace(ControllerParams(), racket_z_min_m=float(s.p_racket[2] + 0.02))
-    tasks, limits, weights = parts(cp)
     ref = reference_at(s, (0.0, 0.0, -0.05))
-    pb, lay = build_qp(tasks, limits, s, ref, weights)
+    pb, lay = qp(cp, s, ref)
     x = qpsolvers.solve_problem(pb, solver="daqp").x
     vz = s.J[2] @ x[lay.dq]
     bound = -cp.k2 * (s.p_racket[2] - cp.racket_z_min_m)  # the slowest rise the bound allows
@@ -209,11 +192,10 @@ def test_solvers_agree_with_daqp(world, name):
     if name not in qpsolvers.available_solvers:
         pytest.skip(f"{name} is not installed")
     s = world.arms[0].read_state()
-    tasks, limits, weights = parts(ControllerParams())
     reference = QPSolver("daqp")
     other = QPSolver(name)
     for offset in ((0.02, 0.0, 0.0), (0.0, 0.05, -0.03), (2.0, 0.0, 0.0)):
-        pb, lay = build_qp(tasks, limits, s, reference_at(s, offset), weights)
+        pb, lay = qp(ControllerParams(), s, reference_at(s, offset))
         a = reference.solve(pb)
         b = other.solve(pb)
         assert a.found and b.found

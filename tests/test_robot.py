@@ -1,15 +1,12 @@
 """Any URDF: one file holding both arms, or two copies of one arm file."""
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from engine.params import ArmParams, ParamError, Params
 from engine.world import World
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def two_copies(params: Params) -> Params:
@@ -33,15 +30,15 @@ def two_copies(params: Params) -> Params:
 
 
 def test_one_file_with_both_arms_loads_one_skeleton():
-    w = World(Params(), ROOT)
+    w = World(Params())
     assert len(w.skeletons) == 1
     assert [len(a.dofs) for a in w.arms] == [7, 7]
     assert set(w.arms[0].dofs).isdisjoint(w.arms[1].dofs)
 
 
 def test_two_copies_of_one_arm_give_the_same_robot():
-    dual = World(Params(), ROOT)
-    copies = World(two_copies(Params()), ROOT)
+    dual = World(Params())
+    copies = World(two_copies(Params()))
     assert len(copies.skeletons) == 2
     for a, b in zip(dual.arms, copies.arms, strict=True):
         sa, sb = a.read_state(), b.read_state()
@@ -53,13 +50,13 @@ def test_two_copies_of_one_arm_give_the_same_robot():
 
 
 def test_velocity_limits_are_the_panda_ones():
-    w = World(Params(), ROOT)
+    w = World(Params())
     for arm in w.arms:
         np.testing.assert_allclose(arm.dq_max, [2.175] * 4 + [2.61] * 3)
 
 
 def test_racket_is_face_up_at_home():
-    w = World(Params(), ROOT)
+    w = World(Params())
     for arm, pts in zip(w.arms, (Params().planner.left, Params().planner.right), strict=True):
         s = arm.read_state()
         assert s.normal[2] > 0.9
@@ -81,5 +78,5 @@ def test_bad_robot_description_names_the_key(change, key):
     left: ArmParams = replace(p.robot.left, **change)
     p = replace(p, robot=replace(p.robot, left=left))
     with pytest.raises(ParamError) as e:
-        World(p, ROOT)
+        World(p)
     assert e.value.key == key

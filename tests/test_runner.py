@@ -36,9 +36,9 @@ def test_parameters_from_other_threads_reach_the_engine(runner):
     assert not errors
     final = runner.params.controller.k1
     deadline = time.monotonic() + 5
-    while runner.sim.controllers[0].position.gain != final and time.monotonic() < deadline:
+    while runner.sim.controllers[0].params.k1 != final and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert runner.sim.controllers[0].position.gain == final
+    assert runner.sim.controllers[0].params.k1 == final
     assert runner.sim.params.controller.k1 == final
 
 
@@ -69,21 +69,21 @@ def test_pause_step_and_reset(runner):
     deadline = time.monotonic() + 2
     while runner.sim.time != 0.0 and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert runner.sim.time == 0.0 and runner.sim.metrics.hits == []
+    assert runner.sim.time == 0.0 and runner.sim.metrics.hits == 0
 
 
 def test_reset_only_change_waits_for_reset(runner):
     pending = runner.update("world.ball_radius_m", 0.021)
     assert pending == ["world.ball_radius_m"]
     time.sleep(0.1)
-    assert runner.status().pending_reset == ["world.ball_radius_m"]
+    assert runner.status().pending_reset == ("world.ball_radius_m",)
     assert runner.sim.world.radius == 0.02
     runner.reset()
     deadline = time.monotonic() + 5
-    while runner.sim.world.radius != 0.021 and time.monotonic() < deadline:
+    while runner.status().pending_reset and time.monotonic() < deadline:
         time.sleep(0.01)
+    assert runner.status().pending_reset == ()
     assert runner.sim.world.radius == 0.021
-    assert runner.status().pending_reset == []
 
 
 def test_an_exception_in_the_engine_is_reported_not_swallowed(runner, capsys):

@@ -14,10 +14,10 @@ import pytest
 
 from engine import presets
 from engine.params import Params, get_value, leaves, loads, to_json
+from engine.rotations import quat_z_to
 from tests.conftest_web import free_port, serving, wait_for
 from webapp.app import check_port, serve
 from webapp.controls import RESET_NOTE, folder_path, hint, widget_kind
-from webapp.scene import wxyz_from_matrices, wxyz_z_to, z_axis_of
 
 
 def _key_prefix(key: str, reset: bool) -> str:
@@ -60,26 +60,6 @@ def test_every_leaf_gets_a_widget_chosen_from_its_metadata():
     assert folder_path("planner.left.0.position") == ("planner", "left #0")
     for leaf in leaves(Params()):
         assert (RESET_NOTE in hint(leaf)) == leaf.meta.reset
-
-
-def test_quaternion_helpers_agree():
-    n = np.array([0.0, -0.27, 0.963])
-    q = wxyz_z_to(n)
-    assert np.allclose(z_axis_of(q), n / np.linalg.norm(n))
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        a = rng.normal(size=4)
-        a /= np.linalg.norm(a)
-        w, x, y, z = a
-        R = np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
-        got = wxyz_from_matrices(R[None])[0]
-        assert np.allclose(got, a) or np.allclose(got, -a)
 
 
 def test_the_page_has_a_control_for_every_tunable_of_the_tree(served, client):
@@ -143,7 +123,7 @@ def test_dragging_an_impact_point_gizmo_changes_the_parameter_and_its_numbers(se
     wait_for(lambda: name in client.scene and marker in client.scene)
     old = served.runner.params.planner.left[1]
     new_pos = (old.position[0] + 0.03, old.position[1], old.position[2] + 0.02)
-    wxyz = tuple(float(x) for x in wxyz_z_to(old.normal))
+    wxyz = tuple(float(x) for x in quat_z_to(old.normal))
     client.send(_messages.TransformControlsUpdateMessage(name, wxyz, new_pos))
     wait_for(lambda: served.runner.params.planner.left[1].position == pytest.approx(new_pos))
     assert served.runner.params.planner.left[1].normal == old.normal  # only moved
@@ -330,10 +310,10 @@ def test_download_gives_the_current_tuning_as_json(served, client):
 def test_a_reset_only_change_waits_for_reset_then_applies(served, client):
     blade = client.one(hint_starts=_key_prefix("robot.racket.blade_radius_m", True))
     client.set_value(blade.uuid, 0.09)
-    wait_for(lambda: served.runner.status().pending_reset == ["robot.racket.blade_radius_m"])
+    wait_for(lambda: served.runner.status().pending_reset == ("robot.racket.blade_radius_m",))
     assert get_value(served.runner.params, "robot.racket.blade_radius_m") == 0.09
     client.click(client.one(label="Reset").uuid)
-    wait_for(lambda: served.runner.status().pending_reset == [])
+    wait_for(lambda: served.runner.status().pending_reset == ())
     wait_for(lambda: served.runner.status().state == "running")
 
     def blade_radii():  # the redrawn world's thin cylinders, as the tab received them

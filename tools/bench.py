@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 from engine import presets  # noqa: E402
 from engine.simulation import Simulation  # noqa: E402
 from engine.solver import QPSolver  # noqa: E402
-from engine.tasks import build_qp  # noqa: E402
+from engine.qp import build_qp  # noqa: E402
 
 
 def machine() -> str:
@@ -55,10 +55,10 @@ def sample_problems(n: int) -> list:
         sim.step()
         if sim.metrics.ticks % 7 == 0:
             refs = sim.planner.references(sim.time)
-            pb, _ = build_qp(
-                ctrl.tasks, ctrl.limits, sim.states[0], refs[0], ctrl.weights, sim.states[1]
-            )
-            problems.append(pb)
+            for task in ctrl.tasks:
+                task.set_target(refs[0])
+            built = build_qp(ctrl.tasks, ctrl.limits, sim.states[0], sim.states[1], ctrl.params)
+            problems.append(built.problem)
     return problems
 
 
@@ -101,7 +101,7 @@ def bench_tick(seconds: float) -> None:
     sim.run(1.0)
     sim.metrics.tick_ns.clear()
     sim.metrics.control_ns.clear()
-    sim.metrics.qp_ns.clear()
+    sim.metrics.qp_ns.clear()  # the warm-up is not counted
     filter_ns = []
     original = sim.observer.on_frame
 
@@ -126,7 +126,7 @@ def bench_tick(seconds: float) -> None:
     m = sim.metrics
 
     def row(name, ns):
-        a = np.asarray(ns) / 1000.0
+        a = np.asarray(ns.values() if hasattr(ns, "values") else ns) / 1000.0
         print(f"| {name} | {np.median(a):.1f} | {np.percentile(a, 99):.1f} |")
 
     print(f"\n### One tick of the three-ball cascade ({seconds:g} s simulated)\n")

@@ -25,9 +25,10 @@ from typing import Any
 import viser
 
 from engine import presets
+from engine.files import FileAccess
 from engine.params import Params, loads, to_json
-from engine.runner import Runner, Status
-from engine.simulation import Snapshot
+from engine.runner import Runner
+from engine.snapshot import Snapshot, Status
 
 from .controls import ParamControls
 from .edits import Edits
@@ -133,7 +134,7 @@ class Dashboard:
         first = runner.snapshot()
         if first is None:
             raise RuntimeError("the runner has no snapshot yet (its simulation failed to start?)")
-        self.scene = SceneView(server, first.shapes, first, runner.params)
+        self.scene = SceneView(server, first.shapes, first)
         self._world_version = first.world_version
         self.gizmos = ImpactGizmos(server, self.edits)
         self.gizmos.build(runner.params)
@@ -364,7 +365,6 @@ class Dashboard:
     def _on_params(self, params: Params) -> None:
         """Runner listener: every accepted tree reaches every view (and so every tab)."""
         with self._sync:
-            self.scene.params = params
             self.controls.show(params)
             self.gizmos.show(params)
 
@@ -466,6 +466,7 @@ def serve(
     port: int = 8080,
     seed: int = 0,
     preset: str | None = None,
+    access: FileAccess | None = None,
 ) -> int:
     """Run the engine and the dashboard at http://HOST:PORT until Ctrl-C (exit code)."""
     try:
@@ -473,7 +474,7 @@ def serve(
     except PortInUse as e:
         print(f"juggle serve: {e}", file=sys.stderr)
         return 1
-    runner = Runner(params, seed=seed, snapshot_hz=SNAPSHOT_HZ)
+    runner = Runner(params, seed=seed, access=access, snapshot_hz=SNAPSHOT_HZ)
     server = viser.ViserServer(host=host, port=port, verbose=False)
     if server.get_port() != port:  # viser moved to another port: someone took ours meanwhile
         server.stop()

@@ -14,7 +14,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from engine.simulation import Snapshot
+from engine.snapshot import Snapshot
 
 LEFT, RIGHT = "#d9402f", "#3373e6"
 

@@ -19,7 +19,8 @@ import viser
 
 from engine import flight
 from engine.params import ImpactPoint, Params, changed_keys
-from engine.simulation import Snapshot, VisualShape
+from engine.rotations import quat_from_matrices, quat_z_axis, quat_z_to
+from engine.snapshot import Snapshot, VisualShape
 
 from .edits import Edits
 
@@ -46,39 +47,6 @@ def _rgb255(color: Sequence[float]) -> tuple[int, int, int]:
 # ----------------------------------------------------------------------------------------------
 # Geometry helpers
 # ----------------------------------------------------------------------------------------------
-
-
-def wxyz_from_matrices(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z) of rotation matrices, shape (..., 3, 3) → (..., 4)."""
-    R = np.asarray(R, dtype=float)
-    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
-    w = 0.5 * np.sqrt(np.maximum(0.0, 1.0 + m00 + m11 + m22))
-    x = 0.5 * np.sqrt(np.maximum(0.0, 1.0 + m00 - m11 - m22))
-    y = 0.5 * np.sqrt(np.maximum(0.0, 1.0 - m00 + m11 - m22))
-    z = 0.5 * np.sqrt(np.maximum(0.0, 1.0 - m00 - m11 + m22))
-    x = np.copysign(x, R[..., 2, 1] - R[..., 1, 2])
-    y = np.copysign(y, R[..., 0, 2] - R[..., 2, 0])
-    z = np.copysign(z, R[..., 1, 0] - R[..., 0, 1])
-    q = np.stack([w, x, y, z], axis=-1)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def wxyz_z_to(n: Sequence[float]) -> np.ndarray:
-    """The smallest rotation taking +z to the direction ``n``, as (w, x, y, z)."""
-    n = np.asarray(n, dtype=float)
-    n = n / np.linalg.norm(n)
-    c = float(n[2])
-    if c < -1.0 + 1e-9:
-        return np.array([0.0, 1.0, 0.0, 0.0])
-    axis = np.cross([0.0, 0.0, 1.0], n)
-    q = np.array([1.0 + c, *axis])
-    return q / np.linalg.norm(q)
-
-
-def z_axis_of(wxyz: Sequence[float]) -> np.ndarray:
-    """Third column of the rotation matrix of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(wxyz, dtype=float) / np.linalg.norm(wxyz)
-    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
 
 def polyline_segments(points: np.ndarray, *, dashed: bool = False) -> np.ndarray:
@@ -159,7 +127,7 @@ class ImpactGizmos:
         for a, side in enumerate(SIDES):
             for j, point in enumerate(getattr(params.planner, side)):
                 key = f"planner.{side}.{j}"
-                wxyz = wxyz_z_to(point.normal)
+                wxyz = quat_z_to(point.normal)
                 marker = scene.add_frame(
                     f"/impact_points/{side}_{j}",
                     show_axes=False,
@@ -203,7 +171,7 @@ class ImpactGizmos:
             wxyz = np.asarray(handle.wxyz, dtype=float)
             normal = current.normal
             if np.abs(np.abs(wxyz @ self._set_wxyz[key]) - 1.0) > 1e-7:  # it was turned
-                normal = tuple(round(float(x), 4) for x in z_axis_of(wxyz))
+                normal = tuple(round(float(x), 4) for x in quat_z_axis(wxyz))
             if position == current.position and normal == current.normal:
                 return
             self.edits.set(
@@ -217,7 +185,7 @@ class ImpactGizmos:
         return on_update
 
     def _place(self, key: str, point: ImpactPoint, *, gizmo: bool = True) -> None:
-        wxyz = wxyz_z_to(point.normal)
+        wxyz = quat_z_to(point.normal)
         marker = self.markers.get(key)
         if marker is not None:
             marker.position = point.position
@@ -272,13 +240,11 @@ class SceneView:
         server: viser.ViserServer,
         shapes: Sequence[VisualShape],
         first: Snapshot,
-        params: Params,
     ) -> None:
         self.server = server
         scene = server.scene
         self.show_paths = True
         self.show_trails = True
-        self.params = params
         self.meshes: list[Any] = []
         """one mesh per robot shape, in the order of ``self._bodies``"""
         self.balls: list[Any] = []
@@ -401,10 +367,6 @@ class SceneView:
         handle.colors = (np.concatenate(colors) * 255).astype(np.uint8)
         self._set_visible(handle, True)
 
-    def _impact_height(self) -> float:
-        pl = self.params.planner
-        return float(np.mean([p.position[2] for p in (*pl.left, *pl.right)]))
-
     # -- per frame -----------------------------------------------------------------------------
 
     def draw(self, snap: Snapshot) -> None:
@@ -412,7 +374,7 @@ class SceneView:
         for mesh, (bodies, offsets) in zip(self.meshes, self._groups, strict=True):
             W = T[bodies] @ offsets
             mesh.batched_positions = W[:, :3, 3].astype(np.float32)
-            mesh.batched_wxyzs = wxyz_from_matrices(W[:, :3, :3]).astype(np.float32)
+            mesh.batched_wxyzs = quat_from_matrices(W[:, :3, :3]).astype(np.float32)
         for ball, active, p in zip(self.balls, snap.ball_active, snap.ball_positions, strict=False):
             if active:
                 ball.position = p
@@ -425,7 +387,7 @@ class SceneView:
         """Colour of each track: that of the true ball nearest its estimate."""
         active = np.flatnonzero(snap.ball_active)
         out: dict[int, np.ndarray] = {}
-        for est in snap.estimates:
+        for est in snap.paths:
             color = np.array(_UNMATCHED)
             if active.size:
                 d = np.linalg.norm(snap.ball_positions[active] - est.p, axis=1)
@@ -436,24 +398,12 @@ class SceneView:
         return out
 
     def _draw_paths(self, snap: Snapshot, colors: dict[int, np.ndarray]) -> None:
-        plans = {arm.plan.track: arm.plan for arm in snap.arms if arm.plan is not None}
         segs, cols = [], []
         if self.show_paths:
-            z_hit = self._impact_height()
-            for est in snap.estimates:
-                if not est.confirmed:
-                    continue
-                plan = plans.get(est.track)
-                if plan is not None and plan.t_hit > est.t:
-                    duration = float(plan.t_hit - est.t)
-                else:
-                    duration = flight.descent_time(est.p, est.v, z_hit) or 0.0
-                duration = min(duration, 2.5)
-                if duration <= 1e-3:
-                    continue
-                s = polyline_segments(flight.sample(est.p, est.v, duration, _PATH_POINTS))
+            for path in snap.paths:
+                s = polyline_segments(flight.sample(path.p, path.v, path.duration, _PATH_POINTS))
                 segs.append(s)
-                cols.append(np.broadcast_to(colors.get(est.track, _UNMATCHED), s.shape))
+                cols.append(np.broadcast_to(colors.get(path.track, _UNMATCHED), s.shape))
         self._lines(self.predicted, segs, cols)
 
         segs, cols, nsegs, ncols = [], [], [], []

@@ -1,80 +1,26 @@
-"""The one typed parameter tree.
+"""The parameter tree: every tunable of the engine, once, with its unit, its range and a line
+of documentation. Presets (JSON), the dashboard's controls, the CLI's ``--set dotted.key=value``
+and validation are all derived from these dataclasses; nothing else defines a tunable.
 
-Every tunable of the engine lives here, once, with its unit, its range and a line of
-documentation. Presets (JSON), the dashboard's sliders, the CLI's ``--set dotted.key=value`` and
-validation are all derived from these dataclasses; nothing else defines a tunable.
-
-Trees are frozen: a change produces a new, validated tree (:func:`with_value`), which the
-runner swaps in at a tick boundary.
+Fields marked ``advanced`` are rarely changed (thresholds of the observer's bookkeeping, the
+planner's search grid, ...): they are tunables all the same, and the dashboard folds them
+away. Each section checks the rules across its own fields in ``check``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import math
-import types
-import typing
-from collections.abc import Iterator
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ..bounds import MAX_IMPACT_POINTS, MAX_JOINTS
+from .tree import ParamError, param, section
 
 Vec3 = tuple[float, float, float]
 
 
-class ParamError(ValueError):
-    """A parameter value or preset is invalid. ``key`` is the dotted path of the bad entry."""
-
-    def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"{key or '<root>'}: {message}")
-        self.key = key
-        self.message = message
-
-
-@dataclass(frozen=True)
-class Meta:
-    """What the tree knows about one field besides its type and default."""
-
-    doc: str
-    unit: str = ""
-    lo: float | None = None
-    hi: float | None = None
-    step: float | None = None
-    choices: tuple[str, ...] | None = None
-    reset: bool = False
-    """The change takes effect at the next reset (it rebuilds the world)."""
-    length: int | None = None
-    """Fixed length of a list of numbers."""
-
-
-def param(
-    default: Any,
-    doc: str,
-    *,
-    unit: str = "",
-    lo: float | None = None,
-    hi: float | None = None,
-    step: float | None = None,
-    choices: tuple[str, ...] | None = None,
-    reset: bool = False,
-    length: int | None = None,
-) -> Any:
-    meta = Meta(doc, unit, lo, hi, step, choices, reset, length)
-    if isinstance(default, (list, tuple)) and not isinstance(default, str):
-        value = tuple(default)
-        return field(default=value, metadata={"meta": meta})
-    if dataclasses.is_dataclass(default):
-        return field(default_factory=lambda: default, metadata={"meta": meta})
-    return field(default=default, metadata={"meta": meta})
-
-
-def section(cls: type, doc: str) -> Any:
-    return field(default_factory=cls, metadata={"meta": Meta(doc)})
-
-
-# ----------------------------------------------------------------------------------------------
-# The tree
-# ----------------------------------------------------------------------------------------------
+def _norm(v: Sequence[float]) -> float:
+    return math.sqrt(sum(c * c for c in v))
 
 
 @dataclass(frozen=True)
@@ -97,6 +43,10 @@ class ImpactPoint:
         hi=1.0,
         step=0.01,
     )
+
+    def check(self, key: str) -> None:
+        if _norm(self.normal) < 1e-6:
+            raise ParamError(f"{key}.normal", "must not be the zero vector")
 
 
 @dataclass(frozen=True)
@@ -146,11 +96,12 @@ class ArmParams:
     )
     home: tuple[float, ...] = param(
         (0.0, 0.0, 0.0, -1.8, 0.0, 1.3, 0.5),
-        "home configuration of the arm's joints",
+        "home configuration of the arm's joints (one value per joint of the chain)",
         unit="rad",
         lo=-6.3,
         hi=6.3,
         reset=True,
+        max_length=MAX_JOINTS,
     )
 
 
@@ -181,6 +132,9 @@ class RacketParams:
     handle_length_m: float = param(
         0.10, "handle length (drawn and collided)", unit="m", lo=0.0, hi=0.3, reset=True
     )
+    handle_radius_m: float = param(
+        0.013, "handle radius", unit="m", lo=0.005, hi=0.05, reset=True, advanced=True
+    )
     mass_kg: float = param(0.17, "racket mass", unit="kg", lo=0.01, hi=2.0, reset=True)
 
 
@@ -189,6 +143,15 @@ class RobotParams:
     left: ArmParams = param(_left_arm(), "left arm (y > 0)")
     right: ArmParams = param(_right_arm(), "right arm (y < 0)")
     racket: RacketParams = section(RacketParams, "the racket fixed at each tip")
+    default_velocity_limit: float = param(
+        2.0,
+        "joint velocity limit used where the URDF gives none",
+        unit="rad/s",
+        lo=0.1,
+        hi=10.0,
+        reset=True,
+        advanced=True,
+    )
 
 
 @dataclass(frozen=True)
@@ -242,9 +205,18 @@ class WorldParams:
         hi=5.0,
     )
 
+    def check(self, key: str) -> None:
+        for i, (lo, hi) in enumerate(zip(self.workspace_min, self.workspace_max, strict=True)):
+            if lo >= hi:
+                raise ParamError(
+                    f"{key}.workspace_max.{i}", f"must exceed workspace_min.{i} ({lo})"
+                )
+
 
 @dataclass(frozen=True)
 class BallParams:
+    """The balls in play and the launcher that feeds them (part of the world)."""
+
     count: int = param(1, "number of balls in play", lo=0, hi=5, step=1)
     launch_height_m: float = param(
         0.45,
@@ -262,6 +234,39 @@ class BallParams:
         unit="s",
         lo=0.0,
         hi=10.0,
+    )
+    slot_grid_s: float = param(
+        0.005,
+        "time grid on which the launcher searches a free slot of the pattern",
+        unit="s",
+        lo=0.001,
+        hi=0.05,
+        advanced=True,
+    )
+    release_margin_s: float = param(
+        0.05,
+        "earliest release after a launch is asked for, on top of the fall time",
+        unit="s",
+        lo=0.0,
+        hi=1.0,
+        advanced=True,
+    )
+    side_band_m: float = param(
+        0.2,
+        "a ball in play counts as heading for a racket when it comes down within this distance "
+        "(across the rackets) of that racket's row of nominal points",
+        unit="m",
+        lo=0.01,
+        hi=1.0,
+        advanced=True,
+    )
+    min_spacing: float = param(
+        0.9,
+        "a slot needs at least this fraction of the pattern's even spacing 2F/N to the "
+        "other balls' arrivals at its racket",
+        lo=0.0,
+        hi=1.0,
+        advanced=True,
     )
 
 
@@ -340,6 +345,76 @@ class ObserverParams:
     timeout_s: float = param(
         0.08, "a track without detections for this long is dropped", unit="s", lo=0.01, hi=1.0
     )
+    alpha_learning_rate: float = param(
+        0.0,
+        "0: the model's α stays as set (planner.alpha); > 0: it follows the α measured at "
+        "each impact (weight of one measurement)",
+        lo=0.0,
+        hi=1.0,
+        step=0.05,
+    )
+    alpha_settle_s: float = param(
+        0.08,
+        "α of an impact is measured from the filter's velocity this long after it",
+        unit="s",
+        lo=0.01,
+        hi=0.5,
+        advanced=True,
+    )
+    alpha_min_updates: int = param(
+        8,
+        "detections needed after an impact before its α is measured",
+        lo=1,
+        hi=100,
+        step=1,
+        advanced=True,
+    )
+    alpha_plausible_min: float = param(
+        0.1, "a measured α below this is discarded", lo=0.0, hi=1.0, advanced=True
+    )
+    alpha_plausible_max: float = param(
+        1.3, "a measured α above this is discarded", lo=0.5, hi=3.0, advanced=True
+    )
+    graze_speed: float = param(
+        1.0,
+        "an impact whose normal approach speed is below this is a graze: its α is not measured",
+        unit="m/s",
+        lo=0.0,
+        hi=10.0,
+        advanced=True,
+    )
+    merge_distance_m: float = param(
+        0.015,
+        "two tracks closer than this (and merge_speed) describe one ball and are merged",
+        unit="m",
+        lo=0.0,
+        hi=0.2,
+        advanced=True,
+    )
+    merge_speed: float = param(
+        0.5,
+        "two tracks whose velocities differ by less than this (and merge_distance_m) are merged",
+        unit="m/s",
+        lo=0.0,
+        hi=5.0,
+        advanced=True,
+    )
+    racket_speed_bound: float = param(
+        4.0,
+        "fastest a racket is assumed to move when the observer decides whether a ball can "
+        "meet it within a frame",
+        unit="m/s",
+        lo=0.5,
+        hi=20.0,
+        advanced=True,
+    )
+
+    def check(self, key: str) -> None:
+        if self.alpha_plausible_min >= self.alpha_plausible_max:
+            raise ParamError(
+                f"{key}.alpha_plausible_max",
+                f"must exceed alpha_plausible_min ({self.alpha_plausible_min})",
+            )
 
 
 @dataclass(frozen=True)
@@ -350,14 +425,6 @@ class PlannerParams:
         lo=0.0,
         hi=1.0,
         step=0.01,
-    )
-    alpha_learning_rate: float = param(
-        0.0,
-        "0: α stays as set; > 0: the model's α follows the α the observer measures at each "
-        "impact (weight of one measurement)",
-        lo=0.0,
-        hi=1.0,
-        step=0.05,
     )
     normal_law: str = param(
         "exact",
@@ -426,6 +493,55 @@ class PlannerParams:
         lo=0.02,
         hi=1.0,
     )
+    rest_time_s: float = param(
+        0.5,
+        "time a racket with no ball to play takes back to its rest pose",
+        unit="s",
+        lo=0.05,
+        hi=5.0,
+        advanced=True,
+    )
+    replan_tolerance_s: float = param(
+        0.05,
+        "once a swing has started, its plan follows the ball only while the predicted impact "
+        "time stays this close to the planned one",
+        unit="s",
+        lo=0.0,
+        hi=0.5,
+        advanced=True,
+    )
+    min_lead_s: float = param(
+        0.03,
+        "a hit due sooner than this is not taken",
+        unit="s",
+        lo=0.0,
+        hi=0.5,
+        advanced=True,
+    )
+    timing_margin_s: float = param(
+        0.02,
+        "spare time asked for on top of a racket's move time when spacing arrivals",
+        unit="s",
+        lo=0.0,
+        hi=0.5,
+        advanced=True,
+    )
+    flight_time_grid_s: float = param(
+        0.005,
+        "grid of flight times searched within flight_time_adjust_s",
+        unit="s",
+        lo=0.001,
+        hi=0.05,
+        advanced=True,
+    )
+    min_flight_time_s: float = param(
+        0.2,
+        "shortest flight time a throw may be given",
+        unit="s",
+        lo=0.05,
+        hi=2.0,
+        advanced=True,
+    )
     left: tuple[ImpactPoint, ...] = param(
         (
             ImpactPoint((0.45, 0.25, 0.45), (0.0, -0.27, 0.963)),
@@ -433,6 +549,7 @@ class PlannerParams:
             ImpactPoint((0.65, 0.25, 0.45), (0.0, -0.27, 0.963)),
         ),
         "nominal impact points of the left racket",
+        max_length=MAX_IMPACT_POINTS,
     )
     right: tuple[ImpactPoint, ...] = param(
         (
@@ -441,6 +558,7 @@ class PlannerParams:
             ImpactPoint((0.65, -0.25, 0.45), (0.0, 0.27, 0.963)),
         ),
         "nominal impact points of the right racket",
+        max_length=MAX_IMPACT_POINTS,
     )
 
 
@@ -450,7 +568,7 @@ class ControllerParams:
 
     solver: str = param(
         "daqp",
-        "QP solver (through qpsolvers; osqp keeps its own warm-started workspace)",
+        "QP solver (daqp and osqp through their own APIs, the others through qpsolvers)",
         choices=("daqp", "osqp", "quadprog", "proxqp"),
     )
     k1: float = param(
@@ -469,9 +587,10 @@ class ControllerParams:
     )
     joint_weights: tuple[float, ...] = param(
         (0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01),
-        "diagonal of Q",
+        "diagonal of Q, one weight per joint of an arm",
         lo=1e-6,
         hi=10.0,
+        max_length=MAX_JOINTS,
     )
     joint_margin_rad: float = param(
         0.1,
@@ -482,14 +601,22 @@ class ControllerParams:
     )
     separation_m: float = param(
         0.12,
-        "b₂ of the separation task: smallest gap between the two rackets' blades and wrists",
+        "b₂ of the separation limit: smallest gap between the two rackets' blades and wrists",
         unit="m",
         lo=0.0,
         hi=1.0,
     )
+    wrist_radius_m: float = param(
+        0.06,
+        "radius of the sphere around each wrist that the separation limit keeps apart",
+        unit="m",
+        lo=0.0,
+        hi=0.3,
+        advanced=True,
+    )
     racket_z_min_m: float = param(
         0.2,
-        "b₂ of the workspace task: lowest height of a blade centre",
+        "b₂ of the blade-height limit: lowest height of a blade centre",
         unit="m",
         lo=-1.0,
         hi=2.0,
@@ -500,6 +627,32 @@ class ControllerParams:
         lo=0.05,
         hi=1.0,
         step=0.05,
+    )
+
+    def check(self, key: str) -> None:
+        if len(self.joint_weights) == 0:
+            raise ParamError(f"{key}.joint_weights", "needs one weight per joint")
+
+
+@dataclass(frozen=True)
+class MetricsParams:
+    """How hits are counted and matched to their plans."""
+
+    hit_debounce_s: float = param(
+        0.05,
+        "contacts of one ball closer together than this count as one hit",
+        unit="s",
+        lo=0.0,
+        hi=0.5,
+        advanced=True,
+    )
+    plan_match_window_s: float = param(
+        0.1,
+        "a hit is compared with the racket's plan whose impact time is this close to it",
+        unit="s",
+        lo=0.0,
+        hi=1.0,
+        advanced=True,
     )
 
 
@@ -514,259 +667,33 @@ class Params:
     observer: ObserverParams = section(ObserverParams, "ball observer")
     planner: PlannerParams = section(PlannerParams, "impact planner")
     controller: ControllerParams = section(ControllerParams, "per-arm QP controller")
+    metrics: MetricsParams = section(MetricsParams, "counting hits")
 
-
-# ----------------------------------------------------------------------------------------------
-# Introspection, (de)serialisation and validation
-# ----------------------------------------------------------------------------------------------
-
-_HINTS: dict[type, dict[str, Any]] = {}
-
-
-def _hints(cls: type) -> dict[str, Any]:
-    if cls not in _HINTS:
-        _HINTS[cls] = typing.get_type_hints(cls)
-    return _HINTS[cls]
-
-
-def _meta(f: dataclasses.Field) -> Meta:
-    return f.metadata.get("meta", Meta(""))
-
-
-def to_dict(obj: Any) -> Any:
-    """A JSON-ready copy of a tree (or subtree)."""
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-    if isinstance(obj, tuple):
-        return [to_dict(x) for x in obj]
-    return obj
-
-
-def _format(obj: Any, indent: int) -> str:
-    pad = "  " * indent
-    if isinstance(obj, dict):
-        if not obj:
-            return "{}"
-        items = [f"{pad}  {json.dumps(k)}: {_format(v, indent + 1)}" for k, v in obj.items()]
-        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
-    if isinstance(obj, list):
-        if all(not isinstance(x, (dict, list)) for x in obj):
-            return json.dumps(obj)  # a vector stays on one line
-        items = [f"{pad}  {_format(v, indent + 1)}" for v in obj]
-        return "[\n" + ",\n".join(items) + f"\n{pad}]"
-    return json.dumps(obj, ensure_ascii=False)
-
-
-def to_json(params: Any) -> str:
-    """The tree as JSON text (vectors on one line)."""
-    return _format(to_dict(params), 0) + "\n"
-
-
-def _check_number(key: str, value: Any, meta: Meta, integer: bool) -> float | int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParamError(key, f"expected a number, got {value!r}")
-    if integer:
-        if isinstance(value, float) and not value.is_integer():
-            raise ParamError(key, f"expected an integer, got {value!r}")
-        value = int(value)
-    elif not math.isfinite(value):
-        raise ParamError(key, f"must be a finite number, got {value!r}")
-    if meta.lo is not None and value < meta.lo:
-        raise ParamError(key, f"{value!r} is below the minimum {meta.lo} {meta.unit}".rstrip())
-    if meta.hi is not None and value > meta.hi:
-        raise ParamError(key, f"{value!r} is above the maximum {meta.hi} {meta.unit}".rstrip())
-    return value if integer else float(value)
-
-
-def _convert(key: str, tp: Any, value: Any, meta: Meta, default: Any) -> Any:
-    if dataclasses.is_dataclass(tp):
-        return from_dict(tp, value, key, base=default)
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise ParamError(key, f"expected a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            item = args[0]
-            length = meta.length
-            if dataclasses.is_dataclass(item):
-                if not value:
-                    raise ParamError(key, "needs at least one entry")
-                defaults = default if isinstance(default, tuple) and default else (item(),)
-                return tuple(
-                    from_dict(item, v, f"{key}.{i}", base=defaults[min(i, len(defaults) - 1)])
-                    for i, v in enumerate(value)
-                )
-        else:
-            item = args[0]
-            length = len(args)
-        if length is not None and len(value) != length:
-            raise ParamError(key, f"expected {length} values, got {len(value)}")
-        return tuple(_check_number(f"{key}.{i}", v, meta, item is int) for i, v in enumerate(value))
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ParamError(key, f"expected true or false, got {value!r}")
-        return value
-    if tp is int or tp is float:
-        return _check_number(key, value, meta, tp is int)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ParamError(key, f"expected a string, got {value!r}")
-        if meta.choices is not None and value not in meta.choices:
-            raise ParamError(key, f"{value!r} is not one of {', '.join(meta.choices)}")
-        return value
-    if isinstance(tp, types.UnionType):  # pragma: no cover - not used in the tree yet
-        raise ParamError(key, "union types are not supported")
-    raise ParamError(key, f"unsupported type {tp!r}")
-
-
-def from_dict(cls: type, data: Any, path: str = "", *, base: Any = None) -> Any:
-    """Build a validated tree of ``cls`` from JSON data.
-
-    Missing keys take their values from ``base`` (the defaults when None); unknown keys,
-    wrong types and out-of-range values raise :class:`ParamError` naming the key.
-    """
-    if not isinstance(data, dict):
-        raise ParamError(path, f"expected an object, got {type(data).__name__}")
-    base = base if base is not None else cls()
-    names = {f.name for f in dataclasses.fields(cls)}
-    for k in data:
-        if k not in names:
-            where = f"{path}.{k}" if path else k
-            raise ParamError(where, f"unknown key (allowed: {', '.join(sorted(names))})")
-    hints = _hints(cls)
-    values = {}
-    for f in dataclasses.fields(cls):
-        key = f"{path}.{f.name}" if path else f.name
-        current = getattr(base, f.name)
-        if f.name in data:
-            values[f.name] = _convert(key, hints[f.name], data[f.name], _meta(f), current)
-        else:
-            values[f.name] = current
-    tree = cls(**values)
-    _check_tree(tree, path)
-    return tree
-
-
-def _check_tree(tree: Any, path: str) -> None:
-    """Cross-field rules that a single field's range cannot express."""
-    if isinstance(tree, ImpactPoint):
-        n = tree.normal
-        if math.sqrt(sum(c * c for c in n)) < 1e-6:
-            raise ParamError(f"{path}.normal", "must not be the zero vector")
-    if isinstance(tree, WorldParams):
-        for i, (lo, hi) in enumerate(zip(tree.workspace_min, tree.workspace_max, strict=True)):
-            if lo >= hi:
+    def check_robot(self, joints: Sequence[int]) -> None:
+        """Refuse a tree whose per-joint lists do not fit arms with ``joints`` joints each."""
+        n = len(self.controller.joint_weights)
+        for side, count in zip(("left", "right"), joints, strict=False):
+            if n != count:
                 raise ParamError(
-                    f"{path}.workspace_max.{i}", f"must exceed workspace_min.{i} ({lo})"
+                    "controller.joint_weights",
+                    f"has {n} weights but the {side} arm has {count} joints",
                 )
-    if isinstance(tree, ControllerParams) and len(tree.joint_weights) == 0:
-        raise ParamError(f"{path}.joint_weights", "needs one weight per joint")
 
 
-def loads(text: str, source: str = "preset") -> Params:
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ParamError("", f"{source} is not valid JSON: {e}") from None
-    return from_dict(Params, data)
+RENAMED = {"planner.alpha_learning_rate": "observer.alpha_learning_rate"}
+"""keys of older presets and where they live now"""
 
 
-def get_value(tree: Any, key: str) -> Any:
-    obj = tree
-    for part in key.split("."):
-        if dataclasses.is_dataclass(obj):
-            if part not in {f.name for f in dataclasses.fields(obj)}:
-                raise ParamError(key, f"no such key {part!r}")
-            obj = getattr(obj, part)
-        elif isinstance(obj, tuple):
-            try:
-                obj = obj[int(part)]
-            except (ValueError, IndexError):
-                raise ParamError(key, f"no index {part!r}") from None
-        else:
-            raise ParamError(key, "is not a section")
-    return obj
-
-
-def with_value(tree: Params, key: str, value: Any) -> Params:
-    """A new validated tree with ``key`` (dotted, list indices as numbers) set to ``value``."""
-    get_value(tree, key)  # the key must exist
-    data = to_dict(tree)
-    parts = key.split(".")
-    node = data
-    for part in parts[:-1]:
-        node = node[int(part)] if isinstance(node, list) else node[part]
-    last = parts[-1]
-    if isinstance(node, list):
-        node[int(last)] = to_dict(value)
-    else:
-        node[last] = to_dict(value)
-    return from_dict(Params, data)
-
-
-def parse_assignment(text: str) -> tuple[str, Any]:
-    """``"a.b=3"`` → ``("a.b", 3)``; the value is JSON when it parses, a string otherwise."""
-    if "=" not in text:
-        raise ParamError(text, "expected dotted.key=value")
-    key, raw = text.split("=", 1)
-    key = key.strip()
-    try:
-        value = json.loads(raw)
-    except json.JSONDecodeError:
-        value = raw
-    return key, value
-
-
-@dataclass(frozen=True)
-class Leaf:
-    """One tunable, as the UI and the CLI see it."""
-
-    key: str
-    value: Any
-    type: Any
-    meta: Meta
-
-
-def leaves(tree: Any, path: str = "") -> Iterator[Leaf]:
-    """Every leaf of a tree, depth first, lists of sections expanded by index."""
-    hints = _hints(type(tree))
-    for f in dataclasses.fields(tree):
-        key = f"{path}.{f.name}" if path else f.name
-        value = getattr(tree, f.name)
-        tp = hints[f.name]
-        if dataclasses.is_dataclass(value):
-            yield from leaves(value, key)
-        elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
-            for i, v in enumerate(value):
-                yield from leaves(v, f"{key}.{i}")
-        else:
-            yield Leaf(key, value, tp, _meta(f))
-
-
-def field_meta(key: str) -> Meta:
-    """The metadata of a dotted key of :class:`Params`."""
-    cls: Any = Params
-    meta = Meta("")
-    for part in key.split("."):
-        if part.isdigit():
-            continue
-        fs = {f.name: f for f in dataclasses.fields(cls)}
-        if part not in fs:
-            raise ParamError(key, f"no such key {part!r}")
-        meta = _meta(fs[part])
-        tp = _hints(cls)[part]
-        if typing.get_origin(tp) is tuple:
-            tp = typing.get_args(tp)[0]
-        cls = tp
-    return meta
-
-
-def changed_keys(old: Any, new: Any) -> list[str]:
-    """Dotted keys (down to leaves) whose values differ, or that exist in only one tree."""
-    a = {leaf.key: leaf.value for leaf in leaves(old)}
-    b = {leaf.key: leaf.value for leaf in leaves(new)}
-    return sorted(k for k in a.keys() | b.keys() if a.get(k, _MISSING) != b.get(k, _MISSING))
-
-
-_MISSING = object()
+def migrate(data: dict) -> dict:
+    """Move the keys of an older preset to their current places (in a copy)."""
+    if not isinstance(data, dict):
+        return data
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for old, new in RENAMED.items():
+        (s_old, k_old), (s_new, k_new) = old.split("."), new.split(".")
+        sec = data.get(s_old)
+        if isinstance(sec, dict) and k_old in sec:
+            target = data.setdefault(s_new, {})
+            if isinstance(target, dict):
+                target.setdefault(k_new, sec.pop(k_old))
+    return data
