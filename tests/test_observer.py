@@ -124,14 +124,23 @@ def test_modelled_impacts_track_better_than_reinitialising():
     assert model < 0.5 * reinit
 
 
-@pytest.mark.parametrize("dropout", [0.3])
+@pytest.mark.parametrize("dropout", [0.3, 0.6])
 def test_tracks_survive_dropouts(dropout):
+    """One ball, a camera that misses it often: one track throughout, and it stays on the ball
+    through the frames that saw nothing."""
     p0, v0 = np.array([0.5, 0.3, 0.5]), np.array([0.1, -0.8, 3.0])
     obs = make_observer()
-    ids = set()
+    ids, errors, missed = set(), [], 0
     for _t, fr in fly([(p0, v0)], 0.5, VisionParams(dropout=dropout), obs, seed=1):
-        ids |= {e.track for e in obs.estimates(fr.t_capture, confirmed_only=False)}
+        ests = obs.estimates(fr.t_capture, confirmed_only=False)
+        ids |= {e.track for e in ests}
+        if fr.t_capture > 0.1:
+            (est,) = ests
+            errors.append(np.linalg.norm(est.p - propagate(p0, v0, fr.t_capture)[0]))
+            missed += len(fr.points) == 0
     assert len(ids) == 1
+    assert missed > 0.2 * len(errors)  # the dropouts happened
+    assert max(errors) < 0.01  # within a centimetre of the truth, seen or not
 
 
 def test_observer_measures_the_worlds_alpha_and_can_learn_it():

@@ -187,8 +187,11 @@ def test_racket_reaches_a_target_pose(world):
     assert ctrl.failures == 0
 
 
-@pytest.mark.parametrize("name", ["osqp", "quadprog", "proxqp"])
-def test_solvers_agree_with_daqp(world, name):
+@pytest.mark.parametrize(
+    ("name", "tolerance"),
+    [("osqp", 1e-9), ("quadprog", 1e-9), ("proxqp", 1e-4)],  # proxqp stops at its own ε
+)
+def test_solvers_agree_with_daqp(world, name, tolerance):
     if name not in qpsolvers.available_solvers:
         pytest.skip(f"{name} is not installed")
     s = world.arms[0].read_state()
@@ -199,7 +202,7 @@ def test_solvers_agree_with_daqp(world, name):
         a = reference.solve(pb)
         b = other.solve(pb)
         assert a.found and b.found
-        np.testing.assert_allclose(b.x[lay.dq], a.x[lay.dq], atol=2e-3)
+        np.testing.assert_allclose(b.x[lay.dq], a.x[lay.dq], rtol=0, atol=tolerance)
 
 
 def test_unknown_solver_names_what_to_install():

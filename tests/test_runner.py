@@ -113,13 +113,64 @@ def test_an_exception_in_the_engine_is_reported_not_swallowed(runner, capsys):
 
 
 def test_real_time_pacing():
-    r = Runner(presets.load("one_ball"), seed=1, speed=1.0)
+    """At a speed the machine can easily keep (a quarter of real time), the runner follows the
+    wall clock: never ahead of it, and not far behind."""
+    r = Runner(presets.load("one_ball"), seed=1, speed=0.25)
     r.start()
     try:
-        t0 = time.monotonic()
-        time.sleep(1.0)
+        assert r.wait_until(0.01, timeout=10)
+        t0, s0 = time.monotonic(), r.status().sim_time
+        time.sleep(2.0)
         elapsed = time.monotonic() - t0
-        # paced to the wall clock: never ahead of it (how far behind depends on the machine)
-        assert 0.0 < r.sim.time <= elapsed + 0.05
+        advanced = r.status().sim_time - s0
+        assert advanced <= 0.25 * elapsed + 0.03
+        assert advanced >= 0.2 * elapsed
     finally:
         r.stop()
+
+
+def test_a_long_step_can_be_interrupted_and_never_blocks_status_or_stop():
+    r = Runner(presets.load("one_ball"), seed=1)
+    r.start()
+    try:
+        r.step_once(100_000)  # 100 s of simulation: far more than a test waits for
+        deadline = time.monotonic() + 5
+        while r.status().steps_left == 0 and time.monotonic() < deadline:
+            time.sleep(0.005)
+        t_status = time.monotonic()
+        first = r.status()
+        assert time.monotonic() - t_status < 0.05  # status does not wait for the step
+        assert first.state == "paused" and first.steps_left > 0
+        time.sleep(0.2)
+        assert r.status().sim_time > first.sim_time  # it is stepping, in chunks
+        r.reset()
+        deadline = time.monotonic() + 2
+        while r.status().steps_left and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert r.status().steps_left == 0 and r.status().sim_time < 0.5
+        r.step_once(100_000)
+        time.sleep(0.1)
+        t_stop = time.monotonic()
+    finally:
+        r.stop()
+    assert time.monotonic() - t_stop < 1.0
+    assert not r.alive
+
+
+@pytest.mark.parametrize("ticks", [0, -1, 2.5, 10**9, True])
+def test_a_bad_step_count_is_refused(runner, ticks):
+    with pytest.raises(ParamError, match="ticks"):
+        runner.step_once(ticks)
+
+
+def test_speed_outside_its_range_is_refused(runner):
+    for speed in (0.01, 100.0, float("nan")):
+        with pytest.raises(ParamError, match="speed"):
+            runner.set_speed(speed)
+
+
+def test_a_tree_that_does_not_fit_the_robot_is_refused_whole(runner):
+    before = runner.params
+    with pytest.raises(ParamError, match=r"controller\.joint_weights.*7 joints"):
+        runner.update("controller.joint_weights", [0.01] * 8)
+    assert runner.params == before
