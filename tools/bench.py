@@ -29,9 +29,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from engine import presets  # noqa: E402
+from engine.qp import build_qp  # noqa: E402
 from engine.simulation import Simulation  # noqa: E402
 from engine.solver import QPSolver  # noqa: E402
-from engine.qp import build_qp  # noqa: E402
 
 
 def machine() -> str:
