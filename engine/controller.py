@@ -1,8 +1,10 @@
 """One arm's controller: the QP of §III-B (engine.qp, from engine.tasks and engine.limits)
 solved every tick.
 
-A failed solve never raises: the arm holds (zero joint velocity), the failure is counted and
-its message kept for the status line.
+Every command stays within the arm's limits (engine.limits.command_bounds): the QP's hard
+bounds are this tick's velocity, acceleration and jerk limits. A failed solve never raises:
+the arm brakes as hard as those limits allow, the failure is counted and its message kept for
+the status line.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kinematics import ArmState, Reference
-from .limits import BladeHeight, JointLimits, Limit, Separation
+from .limits import BladeHeight, CommandHistory, JointLimits, Limit, Separation, command_bounds
 from .params import ControllerParams
 from .qp import QPBuilder
 from .solver import QPSolver
@@ -34,6 +36,8 @@ class ControlInfo:
     manipulability: float
     position_error: float
     """‖p − p_ref‖ [m]"""
+    fallbacks: int = 0
+    """joints whose limits could not all be met this tick, and fell back to braking"""
 
 
 class ArmController:
@@ -41,10 +45,15 @@ class ArmController:
     parameters at every build, so :meth:`configure` only swaps the parameters (and the
     solver, when another one is chosen)."""
 
-    def __init__(self, params: ControllerParams, n: int, *, blade_radius: float) -> None:
+    def __init__(
+        self, params: ControllerParams, n: int, *, blade_radius: float, dt: float = 0.001
+    ) -> None:
         self.n = n
+        self.dt = dt
+        """the control period [s] (one world tick)"""
         self.failures = 0
         self.last_failure = ""
+        self.history = CommandHistory.at_rest(n, dt)
         self.position = PositionTask()
         self.normal = NormalTask()
         self.tasks: list[Task] = [self.position, self.normal]
@@ -58,13 +67,19 @@ class ArmController:
         if self.solver is None or self.solver.name != params.solver:
             self.solver = QPSolver(params.solver)
 
+    def reset(self) -> None:
+        """The arm is at rest again (after a world reset)."""
+        self.history = CommandHistory.at_rest(self.n, self.dt)
+        self.failures = 0
+
     def step(
         self, state: ArmState, ref: Reference, other: ArmState | None
     ) -> tuple[np.ndarray, ControlInfo]:
         """Joint velocities [rad/s] for this tick."""
         for task in self.tasks:
             task.set_target(ref)
-        qp = self.builder.build(self.tasks, self.limits, state, other, self.params)
+        bounds, fallback = command_bounds(state, self.history, self.params)
+        qp = self.builder.build(self.tasks, self.limits, state, other, self.params, bounds)
         problem, lay = qp.problem, qp.layout
         # the state comes from the encoders; what can go wrong is the reference or the gradient
         if not math.isfinite(float(problem.b.sum() + problem.q.sum())):
@@ -75,13 +90,28 @@ class ArmController:
         e = state.p_racket - ref.p
         err = float(np.sqrt(e @ e))
         m = qp.manipulability
+        fallbacks = int(fallback.sum())
         if not res_found or x is None:
             self.failures += 1
             self.last_failure = message
-            return np.zeros(self.n), ControlInfo(False, seconds, message, 0.0, 0.0, m, err)
-        dq = np.clip(x[lay.dq], -state.dq_max, state.dq_max)
-        nu1, nu2 = x[lay.nu1], x[lay.nu2]
-        info = ControlInfo(
-            True, seconds, "", float(np.sqrt(nu1 @ nu1)), float(np.sqrt(nu2 @ nu2)), m, err
-        )
+            dq = self._brake(state, bounds)
+            info = ControlInfo(False, seconds, message, 0.0, 0.0, m, err, fallbacks)
+        else:
+            dq = np.clip(x[lay.dq], bounds.lower, bounds.upper)
+            nu1, nu2 = x[lay.nu1], x[lay.nu2]
+            info = ControlInfo(
+                True,
+                seconds,
+                "",
+                float(np.sqrt(nu1 @ nu1)),
+                float(np.sqrt(nu2 @ nu2)),
+                m,
+                err,
+                fallbacks,
+            )
+        self.history = CommandHistory(dq, (dq - self.history.u) / self.dt, self.dt)
         return dq, info
+
+    def _brake(self, state: ArmState, bounds) -> np.ndarray:
+        """Without a solution: towards rest as fast as this tick's bounds allow."""
+        return np.clip(np.zeros(self.n), bounds.lower, bounds.upper)

@@ -42,6 +42,10 @@ class ArmState:
     q_max: np.ndarray
     dq_max: np.ndarray
     """joint velocity limits [rad/s] (positive)"""
+    ddq_max: np.ndarray
+    """joint acceleration limits [rad/s²] (positive)"""
+    dddq_max: np.ndarray
+    """joint jerk limits [rad/s³] (positive)"""
     p_racket: np.ndarray
     """blade centre [m], world frame"""
     R_racket: np.ndarray

@@ -22,6 +22,8 @@ from .stats import Reservoir
 
 RECENT = 256
 """hits and drops kept as events (the counters cover the whole run)"""
+TOLERANCE = 1e-6
+"""a value counts as over its limit when it exceeds it by more than this fraction"""
 
 
 @dataclass(frozen=True)
@@ -49,8 +51,64 @@ def _round(x: float | None, digits: int) -> float | None:
     return round(x, digits) if x is not None else None
 
 
+class LimitUsage:
+    """How close a sequence of joint velocities came to the arm's limits: for velocity,
+    acceleration, jerk (and torque, when measured), the fraction of control ticks in which
+    some joint of either arm was over its limit, and the largest ratio to its limit."""
+
+    KINDS = ("velocity", "acceleration", "jerk", "effort")
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.ticks = 0
+        self.over = dict.fromkeys(self.KINDS, 0)
+        self.peak = dict.fromkeys(self.KINDS, 0.0)
+        self.seen = dict.fromkeys(self.KINDS, False)
+        self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        """per arm: the previous velocity and acceleration"""
+        self._tick_over = dict.fromkeys(self.KINDS, False)
+
+    def _ratio(self, kind: str, values: np.ndarray, limit: np.ndarray) -> None:
+        r = float(np.max(np.abs(values) / limit))
+        self.seen[kind] = True
+        if r > self.peak[kind]:
+            self.peak[kind] = r
+        if r > 1.0 + TOLERANCE:
+            self._tick_over[kind] = True
+
+    def motion(self, arm: int, v: np.ndarray, v_max, a_max, j_max) -> None:
+        """Joint velocities of ``arm`` this tick (the first after a reset starts at rest)."""
+        last_v, last_a = self._last.get(arm, (np.zeros_like(v), np.zeros_like(v)))
+        a = (v - last_v) / self.dt
+        self._ratio("velocity", v, v_max)
+        self._ratio("acceleration", a, a_max)
+        self._ratio("jerk", (a - last_a) / self.dt, j_max)
+        self._last[arm] = (v.copy(), a)
+
+    def effort(self, tau: np.ndarray, tau_max) -> None:
+        self._ratio("effort", tau, tau_max)
+
+    def end_tick(self) -> None:
+        self.ticks += 1
+        for kind, over in self._tick_over.items():
+            if over:
+                self.over[kind] += 1
+                self._tick_over[kind] = False
+
+    def summary(self) -> dict:
+        return {
+            kind: {
+                "over_fraction": round(self.over[kind] / self.ticks, 6) if self.ticks else 0.0,
+                "peak_ratio": round(self.peak[kind], 4),
+            }
+            if self.seen[kind]
+            else None
+            for kind in self.KINDS
+        }
+
+
 class Metrics:
-    def __init__(self, params: MetricsParams) -> None:
+    def __init__(self, params: MetricsParams, *, dt: float = 0.001) -> None:
         self.params = params
         self.hits = 0
         self.hits_per_arm = [0, 0]
@@ -79,6 +137,12 @@ class Metrics:
         self._last_hit_of_ball: dict[int, HitEvent] = {}
         self._aimed: dict[int, tuple[int, np.ndarray]] = {}
         """per ball: the racket its last throw was aimed at, and the point"""
+        self.commanded = LimitUsage(dt)
+        """the joint velocity commands against the arms' limits"""
+        self.measured = LimitUsage(dt)
+        """the joints' measured motion and torques (torque-driven world only)"""
+        self.limit_fallbacks = 0
+        """control ticks in which some joint could not meet every limit and braked"""
 
     def configure(self, params: MetricsParams) -> None:
         self.params = params
@@ -143,10 +207,12 @@ class Metrics:
         self.tick_ns.add(tick_ns)
         self.control_ns.add(control_ns)
 
-    def qp(self, seconds: float, found: bool) -> None:
+    def qp(self, seconds: float, found: bool, fallbacks: int = 0) -> None:
         self.qp_ns.add(seconds * 1e9)
         if not found:
             self.qp_failures += 1
+        if fallbacks:
+            self.limit_fallbacks += 1
 
     # -- the run's numbers ---------------------------------------------------------------------
 
@@ -169,6 +235,9 @@ class Metrics:
             "control_us": timing(self.control_ns),
             "qp_us": timing(self.qp_ns),
             "qp_failures": self.qp_failures,
+            "limits": self.commanded.summary(),
+            "limits_measured": self.measured.summary() if self.measured.ticks else None,
+            "limit_fallbacks": self.limit_fallbacks,
             "impact_error_mm": {
                 "median": _ms(self.impact_errors.median()),
                 "p95": _ms(self.impact_errors.percentile(95)),

@@ -8,13 +8,13 @@ lane k of one racket goes to lane k of the other. Balls take lanes in :func:`lan
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import flight
 from .params import PlannerParams
+from .trajectory import rest_to_rest_time
 
 SIDES = ("left", "right")
 """racket 0 and racket 1"""
@@ -44,11 +44,15 @@ def move_time(
     params: PlannerParams, p_from: np.ndarray, p_to: np.ndarray, *, limit: bool = False
 ) -> float:
     """Time [s] a racket needs between a hit at ``p_from`` and one at ``p_to``: its swing plus
-    a sinusoidal move whose peak speed is ``racket_speed_max`` (what the planner allows for
-    when it times throws), or ``racket_speed_limit`` with ``limit`` (the least it can do)."""
+    a smooth (quintic) move whose peak speed and acceleration are ``racket_speed_max`` and
+    ``racket_acceleration_max`` (what the planner allows for when it times throws), or the
+    ``_limit`` ones with ``limit`` (the least it can do)."""
     d = float(np.linalg.norm(p_to - p_from))
-    speed = params.racket_speed_limit if limit else params.racket_speed_max
-    return params.swing_time_s + math.pi * d / (2.0 * speed)
+    if limit:
+        v, a = params.racket_speed_limit, params.racket_acceleration_limit
+    else:
+        v, a = params.racket_speed_max, params.racket_acceleration_max
+    return params.swing_time_s + rest_to_rest_time(d, v, a)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,8 @@ from .kinematics import Reference
 from .observer import BallEstimate
 from .params import PlannerParams
 from .pattern import Pattern, move_time, nominal_flight_time, other
-from .rotations import rotate_towards, slerp_normal
+from .rotations import cross, rotate_towards
+from .trajectory import Quintic, State
 
 
 @dataclass
@@ -74,28 +75,70 @@ class Arrival:
 
 
 @dataclass
-class _Segment:
-    """Where the current reference segment starts."""
+class Path:
+    """A racket's reference from now on: quintic segments of the blade centre and of its
+    normal (a vector, normalised when read), in time order."""
 
-    t0: float
-    p0: np.ndarray
-    n0: np.ndarray
+    position: list[Quintic]
+    normal: list[Quintic]
+
+    @classmethod
+    def holding(cls, t: float, p: np.ndarray, n: np.ndarray) -> Path:
+        return cls(
+            [Quintic.between(t, t, State.at_rest(p), State.at_rest(p))],
+            [Quintic.between(t, t, State.at_rest(n), State.at_rest(n))],
+        )
+
+    @staticmethod
+    def _at(segments: list[Quintic], t: float) -> State:
+        for seg in segments:
+            if t < seg.t1:
+                return seg.at(t)
+        return segments[-1].at(t)
+
+    def state(self, t: float) -> tuple[State, State]:
+        """(position state, normal-vector state) at ``t``."""
+        return self._at(self.position, t), self._at(self.normal, t)
+
+    def reference(self, t: float) -> Reference:
+        ps, ns = self.state(t)
+        m = float(np.linalg.norm(ns.p))
+        n = ns.p / m
+        n_dot = (ns.v - n * float(n @ ns.v)) / m
+        return Reference(ps.p, ps.v, n, cross(n, n_dot))
+
+    def then(self, t1: float, p: State, n: State) -> None:
+        """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
+        last_p, last_n = self.position[-1], self.normal[-1]
+        self.position.append(Quintic.between(last_p.t1, t1, last_p.end, p))
+        self.normal.append(Quintic.between(last_n.t1, t1, last_n.end, n))
 
 
 @dataclass
 class ArmPlanner:
-    """The reference of one racket: plans are given to it, it turns them into motion."""
+    """The reference of one racket: plans are given to it, it turns them into motion.
+
+    For a plan it asks for one smooth approach from wherever the reference is to the impact
+    (the planned point, moving along the planned normal at the planned speed, eq. (3)), a
+    follow-through at that speed along the normal, and a return to its rest pose; the next
+    plan usually replaces the return, from the follow-through's moving state. A new or changed plan restarts the approach from the reference's current position,
+    velocity and acceleration, so the reference never jumps; within ``freeze_time`` of the
+    impact the plan is no longer changed."""
 
     index: int
     contact_offset: float
     """ball radius + half the blade thickness [m]"""
     swing_time: float
+    """the plan is kept for its ball from swing_time/2 before the impact, and the
+    follow-through (at the impact's velocity) lasts swing_time/2 after it [s]"""
     rest_time: float
     """time back to the rest pose when there is no ball to play [s]"""
+    freeze_time: float
+    """no change to a plan this close to its impact [s]"""
     rest: tuple[np.ndarray, np.ndarray]
     """the middle nominal point and its direction: where the racket waits"""
     plan: HitPlan | None = None
-    segment: _Segment | None = None
+    path: Path | None = None
     last_hit_t: float = -math.inf
     last_plan: HitPlan | None = None
     history: deque[HitPlan] = field(default_factory=lambda: deque(maxlen=64))
@@ -108,37 +151,64 @@ class ArmPlanner:
         return p - self.contact_offset * n, n
 
     def start(self, t: float, p: np.ndarray, n: np.ndarray) -> None:
-        self.segment = _Segment(t, p.copy(), n.copy())
+        """Hold the racket at (``p``, ``n``) from ``t`` (no plan)."""
+        self.path = Path.holding(t, p, n)
         self.plan = None
 
-    def swing_amplitude(self, plan: HitPlan) -> float:
-        return plan.v_normal * self.swing_time / math.pi
+    def _current(self, t: float) -> tuple[State, State]:
+        if self.path is None:
+            p, n = self.rest_pose()
+            return State.at_rest(p), State.at_rest(n)
+        return self.path.state(t)
+
+    def _to_rest(self, t: float) -> None:
+        """From the current reference to the rest pose."""
+        ps, ns = self._current(t)
+        self.path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
+        p, n = self.rest_pose()
+        self.path.then(t + self.rest_time, State.at_rest(p), State.at_rest(n))
+
+    def _to_hit(self, t: float, plan: HitPlan) -> None:
+        """From the current reference: approach, impact, follow-through, back to rest."""
+        ps, ns = self._current(t)
+        self.path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
+        n = plan.normal
+        v_hit = plan.v_normal * n
+        zero = np.zeros(3)
+        self.path.then(plan.t_hit, State(plan.racket_hit, v_hit, zero), State.at_rest(n))
+        follow = self.swing_time / 2
+        after = State(plan.racket_hit + v_hit * follow, v_hit, zero)
+        self.path.then(plan.t_hit + follow, after, State.at_rest(n))
+        p_rest, n_rest = self.rest_pose()
+        self.path.then(
+            plan.t_hit + follow + self.rest_time, State.at_rest(p_rest), State.at_rest(n_rest)
+        )
 
     def set_plan(self, t: float, plan: HitPlan | None) -> None:
-        """Adopt ``plan`` (same ball: update in place; new ball: start a new segment here)."""
+        """Adopt ``plan`` (None: no ball to play, go to rest); the path restarts from here."""
+        current = self.plan
         if plan is None:
-            if self.plan is not None:
-                ref = self.reference(t)
-                self.segment = _Segment(t, ref.p, ref.n)
+            if current is not None:
                 self.plan = None
+                self._to_rest(t)
             return
-        if self.plan is None or self.plan.track != plan.track:
-            ref = self.reference(t)
-            self.segment = _Segment(t, ref.p, ref.n)
+        if (
+            current is not None
+            and current.track == plan.track
+            and t >= current.t_hit - self.freeze_time
+        ):
+            return  # too close to the impact to change anything
         self.plan = plan
+        self._to_hit(t, plan)
 
     def committed(self, t: float) -> bool:
         """Whether the racket is in (or past the start of) its swing for the current plan."""
         return self.plan is not None and t >= self.plan.t_hit - self.swing_time / 2
 
     def finish_if_done(self, t: float) -> None:
-        """End the plan once the follow-through is over; the next segment starts there."""
+        """End the plan once the follow-through is over (the path goes on to rest)."""
         plan = self.plan
         if plan is not None and t >= plan.t_hit + self.swing_time / 2:
-            A = self.swing_amplitude(plan)
-            self.segment = _Segment(
-                plan.t_hit + self.swing_time / 2, plan.racket_hit + A * plan.normal, plan.normal
-            )
             self.last_hit_t = plan.t_hit
             self.last_plan = plan
             self.history.append(plan)
@@ -146,41 +216,10 @@ class ArmPlanner:
             self.plan = None
 
     def reference(self, t: float) -> Reference:
-        seg = self.segment
-        if seg is None:
+        if self.path is None:
             p, n = self.rest_pose()
             return Reference(p, np.zeros(3), n, np.zeros(3))
-        plan = self.plan
-        if plan is None:
-            goal_p, goal_n = self.rest_pose()
-            t_end = seg.t0 + self.rest_time
-            return _blend(seg, goal_p, goal_n, t_end, t)
-        Ts = self.swing_time
-        A = self.swing_amplitude(plan)
-        t_swing = plan.t_hit - Ts / 2
-        if t < t_swing:
-            return _blend(seg, plan.racket_hit - A * plan.normal, plan.normal, t_swing, t)
-        phase = math.pi * (min(t, plan.t_hit + Ts / 2) - plan.t_hit) / Ts
-        p = plan.racket_hit + plan.normal * A * math.sin(phase)
-        speed = A * math.pi / Ts * math.cos(phase) if t <= plan.t_hit + Ts / 2 else 0.0
-        return Reference(p, plan.normal * speed, plan.normal.copy(), np.zeros(3))
-
-
-def _blend(
-    seg: _Segment, goal_p: np.ndarray, goal_n: np.ndarray, t_end: float, t: float
-) -> Reference:
-    """Timed sinusoid from the segment start to a goal: s = (1 − cos πτ)/2."""
-    T = t_end - seg.t0
-    if T <= 1e-6:
-        tau, dtau = 1.0, 0.0
-    else:
-        tau = min(max((t - seg.t0) / T, 0.0), 1.0)
-        dtau = 1.0 / T if 0.0 < tau < 1.0 else 0.0
-    s = 0.5 * (1.0 - math.cos(math.pi * tau))
-    ds = 0.5 * math.pi * math.sin(math.pi * tau) * dtau
-    d = goal_p - seg.p0
-    n, axis, angle = slerp_normal(seg.n0, goal_n, s)
-    return Reference(seg.p0 + d * s, d * ds, n, axis * angle * ds)
+        return self.path.reference(t)
 
 
 class Planner:
@@ -191,7 +230,12 @@ class Planner:
         pattern = Pattern.from_params(params)
         self.arms = [
             ArmPlanner(
-                i, contact_offset, params.swing_time_s, params.rest_time_s, pattern.rest_point(i)
+                i,
+                contact_offset,
+                params.swing_time_s,
+                params.rest_time_s,
+                params.freeze_time_s,
+                pattern.rest_point(i),
             )
             for i in (0, 1)
         ]
@@ -209,6 +253,7 @@ class Planner:
         for a in self.arms:
             a.swing_time = params.swing_time_s
             a.rest_time = params.rest_time_s
+            a.freeze_time = params.freeze_time_s
             a.rest = pattern.rest_point(a.index)
         # nominal points grouped by height: one descent computation per height
         self._heights = []
@@ -219,7 +264,7 @@ class Planner:
     def reset(self) -> None:
         for a in self.arms:
             a.plan = None
-            a.segment = None
+            a.path = None
             a.last_hit_t = -math.inf
             a.last_plan = None
             a.history.clear()

@@ -3,7 +3,8 @@
     min_{θ̇, ν₁, ν₂}  ∂η₃/∂θᵀ θ̇ + θ̇ᵀ Q θ̇ + w₁ ν₁ᵀν₁ + w₂ ν₂ᵀν₂
     s.t.  ∂η₁/∂θᵀ θ̇ + ν₁ = −k₁ η₁ (+ feed-forward of the reference)     (engine.tasks)
           ∂η₂/∂θᵀ θ̇ + ν₂ ≥ −k₂ (η₂ − b₂),  ν₂ ≥ 0                      (engine.limits)
-          −θ̇_max ≤ θ̇ ≤ θ̇_max
+          θ̇_lo ≤ θ̇ ≤ θ̇_hi    (hard: the arm's velocity, acceleration and jerk limits,
+                                  engine.limits.command_bounds)
 
 with η₃ = −√det(JJᵀ) (manipulability). :func:`build_qp` stacks the rows into a plain
 ``qpsolvers.Problem`` over x = (θ̇, ν₁, ν₂), in qpsolvers' form ½xᵀPx + cᵀx, Gx ≤ h, Ax = b,
@@ -18,7 +19,7 @@ import numpy as np
 import qpsolvers
 
 from .kinematics import ArmState, manipulability_and_gradient
-from .limits import Limit, LimitRows
+from .limits import Bounds, Limit, LimitRows, VelocityLimit
 from .params import ControllerParams
 from .tasks import Task
 
@@ -93,8 +94,10 @@ class QPBuilder:
         state: ArmState,
         other: ArmState | None,
         params: ControllerParams,
+        bounds: Bounds | None = None,
     ) -> BuiltQP:
-        """The QP for one arm at one instant (tasks' targets already set).
+        """The QP for one arm at one instant (tasks' targets already set), with ``bounds`` on
+        θ̇ (the velocity limits when None).
 
         qpsolvers minimises ½xᵀPx + cᵀx, so P carries twice the report's quadratic weights.
         """
@@ -118,15 +121,17 @@ class QPBuilder:
             pb.b[row : row + m] = r.target
             row += m
         # ∂η₂/∂θᵀθ̇ + ν₂ ≥ −k₂(η₂ − b₂)  ⇔  −∂η₂/∂θᵀθ̇ − ν₂ ≤ k₂(η₂ − b₂)
+        braking = params.limits == "robot"
         row = 0
         for r in limit_rows:
             m = r.value.size
             pb.G[row : row + m, :n] = -r.jacobian
-            pb.h[row : row + m] = params.k2 * (r.value - r.bound)
+            pb.h[row : row + m] = r.approach_rate(params.k2, braking)
             row += m
-        vmax = params.velocity_scale * state.dq_max
-        pb.lb[:n] = -vmax
-        pb.ub[:n] = vmax
+        if bounds is None:
+            bounds = VelocityLimit().bounds(state, params)
+        pb.lb[:n] = bounds.lower
+        pb.ub[:n] = bounds.upper
         return BuiltQP(pb, lay, float(manipulability))
 
 
@@ -136,7 +141,8 @@ def build_qp(
     state: ArmState,
     other: ArmState | None,
     params: ControllerParams,
+    bounds: Bounds | None = None,
 ) -> BuiltQP:
     """The QP of §III-B for one arm at one instant, as a fresh problem (pure: same inputs,
     same problem). The controller keeps one :class:`QPBuilder` and reuses its buffers."""
-    return QPBuilder().build(tasks, limits, state, other, params)
+    return QPBuilder().build(tasks, limits, state, other, params, bounds)

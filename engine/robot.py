@@ -64,6 +64,13 @@ class DartArm:
     q_min: np.ndarray
     q_max: np.ndarray
     dq_max: np.ndarray
+    """joint velocity limits [rad/s]"""
+    ddq_max: np.ndarray
+    """joint acceleration limits [rad/s²]"""
+    dddq_max: np.ndarray
+    """joint jerk limits [rad/s³]"""
+    effort_max: np.ndarray
+    """joint torque limits [N·m]"""
     jac_columns: np.ndarray
     """columns of the racket's Jacobian that belong to the arm's dofs"""
 
@@ -83,6 +90,8 @@ class DartArm:
             q_min=self.q_min,
             q_max=self.q_max,
             dq_max=self.dq_max,
+            ddq_max=self.ddq_max,
+            dddq_max=self.dddq_max,
             p_racket=T[:3, 3].copy(),
             R_racket=T[:3, :3].copy(),
             J=J,
@@ -203,8 +212,19 @@ def load_arms(
         dofs_arr = np.array(dofs)
         q_min = np.array([skel.getPositionLowerLimit(d) for d in dofs])
         q_max = np.array([skel.getPositionUpperLimit(d) for d in dofs])
-        dq_max = np.array([skel.getVelocityUpperLimit(d) for d in dofs])
-        dq_max = np.where(np.isfinite(dq_max) & (dq_max > 0), dq_max, robot.default_velocity_limit)
+        limits = arm.limits
+        if limits.velocity:
+            dq_max = np.array(limits.velocity, dtype=float)
+        else:
+            dq_max = np.array([skel.getVelocityUpperLimit(d) for d in dofs])
+            dq_max = np.where(
+                np.isfinite(dq_max) & (dq_max > 0), dq_max, robot.default_velocity_limit
+            )
+        if limits.effort:
+            effort_max = np.array(limits.effort, dtype=float)
+        else:
+            effort_max = np.array([skel.getForceUpperLimit(d) for d in dofs])
+            effort_max = np.where(effort_max > 0, effort_max, np.inf)
         home = np.array(arm.home)
         outside = (home < q_min) | (home > q_max)
         if outside.any():
@@ -225,6 +245,9 @@ def load_arms(
                 q_min=np.clip(q_min, -1e3, 1e3),
                 q_max=np.clip(q_max, -1e3, 1e3),
                 dq_max=dq_max,
+                ddq_max=np.array(limits.acceleration, dtype=float),
+                dddq_max=np.array(limits.jerk, dtype=float),
+                effort_max=effort_max,
                 jac_columns=columns,
             )
         )

@@ -71,7 +71,12 @@ class Simulation:
         )
         self.planner = Planner(params.planner, contact_offset=offset, ball_count=params.balls.count)
         self.controllers = [
-            ArmController(params.controller, len(arm.dofs), blade_radius=rp.blade_radius_m)
+            ArmController(
+                params.controller,
+                len(arm.dofs),
+                blade_radius=rp.blade_radius_m,
+                dt=params.world.dt_s,
+            )
             for arm in world.arms
         ]
         self.launcher = Launcher(params)
@@ -86,14 +91,14 @@ class Simulation:
         self.observer.reset()
         self.planner.reset()
         self.launcher.reset()
-        self.metrics = Metrics(self.params.metrics)
+        self.metrics = Metrics(self.params.metrics, dt=self.world.dt)
         self._infos: list[ControlInfo | None] = [None, None]
         self._refs = None
         self.warning = ""
         self._relaunch_at: dict[int, float] = {}
         self.wall_time = 0.0
         for c in self.controllers:
-            c.failures = 0
+            c.reset()
         self.states = [arm.read_state() for arm in self.world.arms]
 
     def apply(self, params: Params) -> list[str]:
@@ -150,15 +155,19 @@ class Simulation:
             self.planner.update(t, self.observer.estimates(t), self.observer.alpha)
         refs = self.planner.references(t)
         self._refs = refs
+        usage = self.metrics.commanded
         for i, ctrl in enumerate(self.controllers):
-            dq, info = ctrl.step(states[i], refs[i], states[other(i)])
+            s = states[i]
+            dq, info = ctrl.step(s, refs[i], states[other(i)])
             self._infos[i] = info
-            self.metrics.qp(info.qp_seconds, info.found)
+            self.metrics.qp(info.qp_seconds, info.found, info.fallbacks)
+            usage.motion(i, dq, s.dq_max, s.ddq_max, s.dddq_max)
             if not info.found:
                 self.warning = (
                     f"t={t:.3f} s: {world.arms[i].name} arm QP failed ({info.message}); holding"
                 )
             world.command(i, dq)
+        usage.end_tick()
         t_control = time.perf_counter_ns()
         contacts = world.step()
         t = world.time

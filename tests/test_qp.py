@@ -37,7 +37,7 @@ def qp(cp: ControllerParams, state, ref, other=None, n=7, blade=0.075):
 
 
 def test_qp_has_the_reports_form(world):
-    cp = ControllerParams()
+    cp = replace(ControllerParams(), limits="velocity")  # the report's QP, nothing added
     s = world.arms[0].read_state()
     other = world.arms[1].read_state()
     ref = reference_at(s, (0.05, 0.0, 0.02))
@@ -62,6 +62,26 @@ def test_qp_has_the_reports_form(world):
     np.testing.assert_allclose(pb.ub[lay.dq], s.dq_max)
     np.testing.assert_allclose(pb.lb[lay.dq], -s.dq_max)
     assert np.all(pb.lb[lay.nu2] == 0)
+
+
+def test_under_the_arms_limits_the_bounds_and_approach_rates_are_the_arms(world):
+    from engine.limits import CommandHistory, command_bounds
+
+    cp = ControllerParams()
+    assert cp.limits == "robot"
+    s = world.arms[0].read_state()
+    ref = reference_at(s, (0.05, 0.0, 0.02))
+    pb, lay = qp(cp, s, ref, world.arms[1].read_state())
+    # the inequality rows cap the approach to a bound by what the arm can brake
+    gap = s.q - s.q_min - cp.joint_margin_rad
+    brake = cp.braking * s.ddq_max
+    np.testing.assert_allclose(pb.h[:7], np.minimum(cp.k2 * gap, np.sqrt(2 * brake * gap)))
+    # the hard bounds are the command bounds: from rest, one tick of jerk
+    bounds, fallback = command_bounds(s, CommandHistory.at_rest(7, 0.001), cp)
+    built = build_qp([], [], s, None, cp, bounds)
+    np.testing.assert_allclose(built.problem.ub[:7], s.dddq_max * 1e-6)
+    np.testing.assert_allclose(built.problem.lb[:7], -s.dddq_max * 1e-6)
+    assert not fallback.any()
 
 
 def test_build_qp_is_pure(world):
@@ -136,18 +156,20 @@ def run_closed_loop(world, arm_i, ref_fn, params: ControllerParams, seconds: flo
     return np.array(qs), np.array(dqs), np.array(errors), infos, ctrl
 
 
-def test_qp_keeps_joints_inside_position_and_velocity_limits(world):
+@pytest.mark.parametrize("limits", ["robot", "velocity"])
+def test_qp_keeps_joints_inside_position_and_velocity_limits(world, limits):
     """Ask for poses far beyond the workspace in several directions: every joint stays inside
     its position limits and every command inside its velocity limit."""
     arm = world.arms[0]
     home = arm.read_state()
-    cp = replace(ControllerParams(), racket_z_min_m=-5.0, separation_m=0.0)
+    cp = replace(ControllerParams(), racket_z_min_m=-5.0, separation_m=0.0, limits=limits)
     cases = [
         ([1.5, 0.5, 0.8], [0, -1, 0]),
         ([-0.5, 1.5, -0.5], [0, 0, -1]),
         ([0.3, 0.0, -1.5], [0, 0, -1]),
         ([-0.6, 0.6, 1.0], [1, 0, 0]),
     ]
+    margins = []
     for offset, normal in cases:
         world.reset()
 
@@ -157,33 +179,43 @@ def test_qp_keeps_joints_inside_position_and_velocity_limits(world):
             np.array(normal, float),
             np.zeros(3),
         )
-        qs, dqs, _, _, ctrl = run_closed_loop(world, 0, lambda t, s, g=goal: g, cp, 2.0)
+        qs, dqs, _, _, ctrl = run_closed_loop(world, 0, lambda t, s, g=goal: g, cp, 3.0)
         assert ctrl.failures == 0
         assert np.all(qs >= arm.q_min), f"below a lower limit towards {offset}"
         assert np.all(qs <= arm.q_max), f"above an upper limit towards {offset}"
         assert np.all(np.abs(dqs) <= arm.dq_max + 1e-9)
-        margin = np.minimum(qs - arm.q_min, arm.q_max - qs).min()
-        # a limit was reached (the test means something) and its margin b₂ kept, up to the
-        # small creep the weighted slack allows
-        assert cp.joint_margin_rad - 0.01 < margin < cp.joint_margin_rad + 0.02
+        margins.append(np.minimum(qs - arm.q_min, arm.q_max - qs).min())
+    # the margin b₂ is kept, up to the creep the weighted slack allows (and, with acceleration
+    # limits, the overshoot of a joint that cannot stop at once) ...
+    creep = 0.01 if limits == "velocity" else 0.03
+    assert min(margins) > cp.joint_margin_rad - creep
+    # ... and the test means something: a limit was reached
+    assert min(margins) < cp.joint_margin_rad + 0.02
 
 
-def test_racket_reaches_a_target_pose(world):
+@pytest.mark.parametrize("limits", ["velocity", "robot"])
+def test_racket_reaches_a_target_pose(world, limits):
+    """A step of 11 cm and 13°: reached. With velocity limits only the error falls at every
+    tick; under the arm's acceleration limits it may overshoot a little, as a real arm would
+    that is given a step."""
+    world.reset()
     arm = world.arms[0]
     start = arm.read_state()
     goal_p = start.p_racket + np.array([0.08, -0.05, 0.06])
     goal_n = np.array([0.2, -0.1, 1.0])
     goal_n /= np.linalg.norm(goal_n)
-    cp = ControllerParams()
+    cp = replace(ControllerParams(), limits=limits)
     _, _, errors, _, ctrl = run_closed_loop(
-        world, 0, lambda t, s: Reference(goal_p, np.zeros(3), goal_n, np.zeros(3)), cp, 1.0
+        world, 0, lambda t, s: Reference(goal_p, np.zeros(3), goal_n, np.zeros(3)), cp, 1.5
     )
     s = arm.read_state()
     assert np.linalg.norm(s.p_racket - goal_p) < 1e-3
     assert np.degrees(np.arccos(np.clip(s.normal @ goal_n, -1, 1))) < 0.5
-    # the error falls at every step until it is negligible
-    decreasing = errors[1:] <= errors[:-1] + 1e-9
-    assert decreasing[errors[:-1] > 1e-4].all()
+    if limits == "velocity":
+        decreasing = errors[1:] <= errors[:-1] + 1e-9
+        assert decreasing[errors[:-1] > 1e-4].all()
+    else:
+        assert errors.max() < 1.1 * errors[0]  # never much farther than at the start
     assert ctrl.failures == 0
 
 

@@ -49,6 +49,66 @@ class ImpactPoint:
             raise ParamError(f"{key}.normal", "must not be the zero vector")
 
 
+PANDA_VELOCITY = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
+PANDA_ACCELERATION = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
+PANDA_JERK = (7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0)
+PANDA_EFFORT = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+
+
+@dataclass(frozen=True)
+class ArmLimits:
+    """What the real arm can do (Franka Emika Panda's published limits by default). The
+    controller keeps its commands inside them; the metrics report how close it came."""
+
+    velocity: tuple[float, ...] = param(
+        PANDA_VELOCITY,
+        "joint velocity limits, one per joint; empty: the URDF's",
+        unit="rad/s",
+        lo=0.01,
+        hi=50.0,
+        reset=True,
+        max_length=MAX_JOINTS,
+    )
+    acceleration: tuple[float, ...] = param(
+        PANDA_ACCELERATION,
+        "joint acceleration limits, one per joint",
+        unit="rad/s²",
+        lo=0.1,
+        hi=1000.0,
+        reset=True,
+        max_length=MAX_JOINTS,
+    )
+    jerk: tuple[float, ...] = param(
+        PANDA_JERK,
+        "joint jerk limits, one per joint",
+        unit="rad/s³",
+        lo=1.0,
+        hi=1e6,
+        reset=True,
+        max_length=MAX_JOINTS,
+    )
+    effort: tuple[float, ...] = param(
+        PANDA_EFFORT,
+        "joint torque limits, one per joint; empty: the URDF's",
+        unit="N·m",
+        lo=0.01,
+        hi=10000.0,
+        reset=True,
+        max_length=MAX_JOINTS,
+    )
+    racket_speed: float = param(
+        1.7, "largest speed of the blade centre", unit="m/s", lo=0.1, hi=10.0, reset=True
+    )
+    racket_acceleration: float = param(
+        13.0,
+        "largest acceleration of the blade centre",
+        unit="m/s²",
+        lo=0.1,
+        hi=100.0,
+        reset=True,
+    )
+
+
 @dataclass(frozen=True)
 class ArmParams:
     """One arm: where its URDF is, which chain of it is the arm, and where the racket sits."""
@@ -102,6 +162,9 @@ class ArmParams:
         hi=6.3,
         reset=True,
         max_length=MAX_JOINTS,
+    )
+    limits: ArmLimits = section(
+        ArmLimits, "the arm's velocity, acceleration, jerk and torque limits"
     )
 
 
@@ -182,6 +245,21 @@ class WorldParams:
     )
     collision_detector: str = param(
         "fcl", "DART collision detector", choices=("fcl", "bullet", "dart", "ode"), reset=True
+    )
+    actuation: str = param(
+        "velocity",
+        "how the arms follow the joint velocity commands: 'velocity' (DART's velocity actuators "
+        "follow exactly) or 'torque' (a joint torque loop: computed torque from DART's mass "
+        "matrix, Coriolis and gravity terms plus a velocity gain, clipped to the effort limits)",
+        choices=("velocity", "torque"),
+        reset=True,
+    )
+    velocity_gain: float = param(
+        200.0,
+        "velocity gain of the torque loop (world.actuation = 'torque')",
+        unit="1/s",
+        lo=1.0,
+        hi=2000.0,
     )
     drop_height_m: float = param(
         0.1,
@@ -458,8 +536,9 @@ class PlannerParams:
         hi=0.5,
     )
     swing_time_s: float = param(
-        0.1,
-        "duration of the sinusoidal swing through the impact",
+        0.06,
+        "the swing around an impact: its plan is kept for its ball from half of it before "
+        "the impact, and the follow-through at the impact's velocity lasts the other half",
         unit="s",
         lo=0.02,
         hi=0.5,
@@ -469,15 +548,30 @@ class PlannerParams:
         "peak racket speed the planner allows for when it spaces the balls' arrivals",
         unit="m/s",
         lo=0.1,
-        hi=5.0,
+        hi=10.0,
     )
     racket_speed_limit: float = param(
-        2.5,
+        1.7,
         "peak racket speed a move between two hits may need; a ball that would need more "
-        "is not taken",
+        "is not taken (at most the arms' racket speed limit)",
         unit="m/s",
         lo=0.1,
         hi=10.0,
+    )
+    racket_acceleration_max: float = param(
+        4.0,
+        "peak racket acceleration the planner allows for when it spaces the balls' arrivals",
+        unit="m/s²",
+        lo=0.1,
+        hi=100.0,
+    )
+    racket_acceleration_limit: float = param(
+        8.0,
+        "peak racket acceleration a move between two hits may need; a ball that would need "
+        "more is not taken (at most the arms' racket acceleration limit)",
+        unit="m/s²",
+        lo=0.1,
+        hi=100.0,
     )
     max_tilt_deg: float = param(
         30.0,
@@ -508,6 +602,14 @@ class PlannerParams:
         unit="s",
         lo=0.0,
         hi=0.5,
+        advanced=True,
+    )
+    freeze_time_s: float = param(
+        0.03,
+        "a plan is no longer changed this close to its impact",
+        unit="s",
+        lo=0.0,
+        hi=0.3,
         advanced=True,
     )
     min_lead_s: float = param(
@@ -623,10 +725,33 @@ class ControllerParams:
     )
     velocity_scale: float = param(
         1.0,
-        "joint velocity bounds as a fraction of the URDF's limits",
+        "joint velocity bounds as a fraction of the arm's limits",
         lo=0.05,
         hi=1.0,
         step=0.05,
+    )
+    limits: str = param(
+        "robot",
+        "hard bounds on each tick's joint velocities: 'robot' keeps velocity, acceleration and "
+        "jerk within the arm's limits and brakes in time for them and the position limits; "
+        "'velocity' bounds the velocity only (the arm may accelerate without limit)",
+        choices=("robot", "velocity"),
+    )
+    braking: float = param(
+        0.5,
+        "fraction of a joint's acceleration limit the position-limit braking may plan with",
+        lo=0.05,
+        hi=1.0,
+        advanced=True,
+    )
+    cartesian_braking: float = param(
+        2.0,
+        "deceleration the separation and blade-height limits allow for when they cap the "
+        "approach to their bound (controller.limits = 'robot')",
+        unit="m/s²",
+        lo=0.1,
+        hi=50.0,
+        advanced=True,
     )
 
     def check(self, key: str) -> None:
@@ -669,6 +794,23 @@ class Params:
     controller: ControllerParams = section(ControllerParams, "per-arm QP controller")
     metrics: MetricsParams = section(MetricsParams, "counting hits")
 
+    def check(self, key: str) -> None:
+        pp = self.planner
+        for side in ("left", "right"):
+            lim = getattr(self.robot, side).limits
+            if pp.racket_speed_limit > lim.racket_speed:
+                raise ParamError(
+                    "planner.racket_speed_limit",
+                    f"{pp.racket_speed_limit} m/s is above the {side} racket's limit "
+                    f"robot.{side}.limits.racket_speed ({lim.racket_speed} m/s)",
+                )
+            if pp.racket_acceleration_limit > lim.racket_acceleration:
+                raise ParamError(
+                    "planner.racket_acceleration_limit",
+                    f"{pp.racket_acceleration_limit} m/s² is above the {side} racket's limit "
+                    f"robot.{side}.limits.racket_acceleration ({lim.racket_acceleration} m/s²)",
+                )
+
     def check_robot(self, joints: Sequence[int]) -> None:
         """Refuse a tree whose per-joint lists do not fit arms with ``joints`` joints each."""
         n = len(self.controller.joint_weights)
@@ -678,6 +820,15 @@ class Params:
                     "controller.joint_weights",
                     f"has {n} weights but the {side} arm has {count} joints",
                 )
+            limits = getattr(self.robot, side).limits
+            for name in ("velocity", "acceleration", "jerk", "effort"):
+                values = getattr(limits, name)
+                optional = name in ("velocity", "effort")
+                if len(values) != count and not (optional and not values):
+                    raise ParamError(
+                        f"robot.{side}.limits.{name}",
+                        f"has {len(values)} values but the {side} arm has {count} joints",
+                    )
 
 
 RENAMED = {"planner.alpha_learning_rate": "observer.alpha_learning_rate"}

@@ -1,0 +1,95 @@
+"""Smooth reference motion: quintic polynomial segments with given position, velocity and
+acceleration at both ends (the report's "timed" transitions, made continuous up to the
+acceleration so that a real arm can follow them).
+
+A segment re-planned from the state the previous one has reached (its position, velocity and
+acceleration at that instant) joins it without a jump in any of them: the arm is never asked
+for an infinite acceleration, however often the planner changes its mind.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_SAMPLES = np.linspace(0.0, 1.0, 33)
+
+
+@dataclass(frozen=True)
+class State:
+    """A point of a trajectory in ℝᵈ: position, velocity and acceleration."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+    @classmethod
+    def at_rest(cls, p: np.ndarray) -> State:
+        z = np.zeros_like(p, dtype=float)
+        return cls(np.array(p, dtype=float), z, z)
+
+
+@dataclass(frozen=True)
+class Quintic:
+    """x(t) = Σ c_k τ^k over [t0, t1] (τ = t − t0), joining ``start`` to ``end``; before t0 it
+    is ``start``, after t1 it continues from ``end`` at constant velocity."""
+
+    t0: float
+    t1: float
+    coeffs: np.ndarray
+    """(6, d): c_0 … c_5"""
+    start: State
+    end: State
+
+    @classmethod
+    def between(cls, t0: float, t1: float, start: State, end: State) -> Quintic:
+        T = max(t1 - t0, 1e-6)
+        p0, v0, a0, p1, v1, a1 = start.p, start.v, start.a, end.p, end.v, end.a
+        c0, c1, c2 = p0, v0, a0 / 2.0
+        # the remaining three from p, v, a at τ = T
+        d = p1 - (c0 + c1 * T + c2 * T**2)
+        e = v1 - (c1 + 2 * c2 * T)
+        f = a1 - 2 * c2
+        c3 = (10 * d - 4 * e * T + 0.5 * f * T**2) / T**3
+        c4 = (-15 * d + 7 * e * T - f * T**2) / T**4
+        c5 = (6 * d - 3 * e * T + 0.5 * f * T**2) / T**5
+        return cls(t0, t0 + T, np.array([c0, c1, c2, c3, c4, c5]), start, end)
+
+    @property
+    def duration(self) -> float:
+        return self.t1 - self.t0
+
+    def at(self, t: float) -> State:
+        if t <= self.t0:
+            return self.start
+        if t >= self.t1:
+            e = self.end
+            dt = t - self.t1
+            return State(e.p + e.v * dt, e.v, np.zeros_like(e.a))
+        tau = t - self.t0
+        c = self.coeffs
+        p = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
+        v = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
+        a = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
+        return State(p, v, a)
+
+    def peaks(self) -> tuple[float, float]:
+        """Largest ‖velocity‖ and ‖acceleration‖ over the segment (sampled finely)."""
+        tau = _SAMPLES * self.duration
+        powers = tau[:, None] ** np.arange(5)  # (samples, 5): 1, τ, …, τ⁴
+        c = self.coeffs
+        vel = (powers * np.arange(1.0, 6.0)) @ c[1:]
+        acc = (powers[:, :4] * np.array([2.0, 6.0, 12.0, 20.0])) @ c[2:]
+        return float(np.max(np.linalg.norm(vel, axis=1))), float(
+            np.max(np.linalg.norm(acc, axis=1))
+        )
+
+
+def rest_to_rest_time(distance: float, v_max: float, a_max: float) -> float:
+    """Shortest duration [s] of a quintic rest-to-rest move over ``distance`` [m] whose peak
+    speed stays within ``v_max`` and peak acceleration within ``a_max``: its peaks are
+    15/8 d/T and 10/√3 d/T²."""
+    if distance <= 0.0:
+        return 0.0
+    return max(15.0 / 8.0 * distance / v_max, np.sqrt(10.0 / np.sqrt(3.0) * distance / a_max))
