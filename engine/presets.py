@@ -43,12 +43,26 @@ def resolve(name_or_path: str, directory: Path = PRESET_DIR) -> Path:
 
 
 def load(name_or_path: str, directory: Path = PRESET_DIR) -> Params:
-    path = resolve(name_or_path, directory)
+    return _read(resolve(name_or_path, directory))
+
+
+def _read(path: Path) -> Params:
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise PresetError("", f"cannot read {path}: {e}") from None
     return loads(text, source=str(path))
+
+
+def load_named(name: str, directory: Path = PRESET_DIR) -> Params:
+    """The preset ``directory/NAME.json`` by its plain name, never a path (what the dashboard
+    may ask for on behalf of a network client; :func:`load` is for the command line)."""
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise PresetError("", f"{name!r} is not a preset name")
+    if name not in list_presets(directory):
+        known = ", ".join(list_presets(directory)) or "none"
+        raise PresetError("", f"no preset named {name!r} (known: {known})")
+    return _read(directory / f"{name}.json")
 
 
 def check_name(name: str) -> None:
