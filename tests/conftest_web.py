@@ -3,7 +3,8 @@ that speaks viser's wire protocol like a browser tab does (imported explicitly b
 
 The client keeps what the server sent it: GUI elements by uuid (with their props and values,
 updates applied), scene nodes by name, notifications and file downloads. It can set a GUI
-value, click a button and upload a file exactly as the viser front end would.
+value, click a button and upload a file exactly as the viser front end would, and send
+hand-made messages and raw frames with headers of its choice, as a hostile client would.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from viser import _messages
 
 from engine import presets
 from engine.runner import Runner
+from webapp import guard as guardlib
 from webapp.app import SNAPSHOT_HZ, Dashboard
 
 
@@ -97,6 +99,8 @@ class Client:
     """A websocket client of a viser server (one 'browser tab')."""
 
     url: str
+    headers: dict[str, str] | None = None
+    """extra request headers of the websocket upgrade (Origin, Cookie, ...)"""
     gui: dict[str, Gui] = field(default_factory=dict)
     scene: dict[str, dict] = field(default_factory=dict)
     notifications: list[dict] = field(default_factory=list)
@@ -111,6 +115,7 @@ class Client:
         self.ws = websockets.sync.client.connect(
             self.url,
             subprotocols=[f"viser-v{viser.__version__}"],
+            additional_headers=self.headers,
             max_size=None,
             open_timeout=10,
         )
@@ -138,6 +143,18 @@ class Client:
 
     def send(self, message: _messages.Message) -> None:
         self.ws.send(encode(message))
+
+    def send_dict(self, message: dict) -> None:
+        """A hand-made message: any fields, any values (``type`` names the message)."""
+        self.ws.send(msgspec.msgpack.encode(message))
+
+    def send_raw(self, frame: bytes | str) -> None:
+        """One websocket frame as it is (a str is sent as a text frame)."""
+        self.ws.send(frame)
+
+    @property
+    def open(self) -> bool:
+        return self._thread.is_alive()
 
     # -- receiving -----------------------------------------------------------------------------
 
@@ -221,6 +238,11 @@ class Client:
     # -- acting like a user --------------------------------------------------------------------
 
     def set_value(self, uuid: str, value: Any) -> None:
+        """Like a user's edit: the control shows the value at once, and it is sent."""
+        with self._lock:
+            g = self.gui.get(uuid)
+            if g is not None:
+                g.value = value
         self.send(_messages.GuiUpdateMessage(uuid, {"value": value}))
 
     def click(self, uuid: str) -> None:
@@ -254,29 +276,40 @@ class Served:
     server: viser.ViserServer
     runner: Runner
     dashboard: Dashboard
+    guard: guardlib.Guard
     port: int
 
     @property
     def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
+        """The page, with the token when one is needed (as ``juggle serve`` prints it)."""
+        return f"http://127.0.0.1:{self.port}/{self.guard.url_query}"
 
-    def client(self) -> Client:
-        c = Client(f"ws://127.0.0.1:{self.port}")
+    def client(self, *, headers: dict[str, str] | None = None, query: str | None = None) -> Client:
+        """A connected tab; ``query`` defaults to the token, if any."""
+        q = self.guard.url_query if query is None else query
+        c = Client(f"ws://127.0.0.1:{self.port}/{q}", headers=headers)
         wait_for(lambda: c.replayed)
         return c
 
 
 @contextlib.contextmanager
-def serving(preset: str = "one_ball", *, preset_dir=None) -> Iterator[Served]:
-    """An engine and its dashboard on a free port, running in real time."""
+def serving(
+    preset: str = "one_ball",
+    *,
+    preset_dir=None,
+    require_token: bool = False,
+    limits: guardlib.Limits | None = None,
+) -> Iterator[Served]:
+    """An engine and its dashboard on a free port, running in real time, behind the guard."""
     params = presets.load(preset, preset_dir) if preset_dir else presets.load(preset)
     port = free_port()
     runner = Runner(params, seed=0, snapshot_hz=SNAPSHOT_HZ)
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    dashboard = Dashboard(server, runner, preset=preset, preset_dir=preset_dir)
+    guard = guardlib.install(server, require_token=require_token, limits=limits)
+    dashboard = Dashboard(server, runner, preset=preset, preset_dir=preset_dir, guard=guard)
     dashboard.start()
     try:
-        yield Served(server, runner, dashboard, server.get_port())
+        yield Served(server, runner, dashboard, guard, server.get_port())
     finally:
         dashboard.stop()
         runner.stop()

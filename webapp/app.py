@@ -2,7 +2,8 @@
 
     serve(params, host=..., port=...)   blocks until Ctrl-C
 
-The engine runs in its own thread (:class:`engine.runner.Runner`). GUI callbacks only record
+The engine runs in its own thread (:class:`engine.runner.Runner`). What a client may send
+at all is decided before viser sees it (:mod:`webapp.guard`). GUI callbacks only record
 what the user asked (:class:`webapp.edits.Edits` applies it in order); one update loop
 thread draws each new snapshot inside ``server.atomic()`` (about 40 a second, never more
 than 60) and refreshes the status and plots a few times a second. Every browser tab sees
@@ -25,12 +26,21 @@ from typing import Any
 import viser
 
 from engine import presets
-from engine.params import Params, loads, to_json
+from engine.params import Params, field_meta, loads, to_json
 from engine.runner import Runner, Status
 from engine.simulation import Snapshot
 
 from .controls import ParamControls
 from .edits import Edits
+from .guard import (
+    Guard,
+    access_lines,
+    check_client_file,
+    check_client_tree,
+    exposure_warning,
+    is_file_key,
+)
+from .guard import install as install_guard
 from .plots import Plots
 from .scene import SHADOWS, ImpactGizmos, SceneView
 
@@ -100,11 +110,13 @@ class Dashboard:
         *,
         preset: str | None = None,
         preset_dir: Path | None = None,
+        guard: Guard | None = None,
     ) -> None:
         self.server = server
         self.runner = runner
         self.preset_dir = presets.PRESET_DIR if preset_dir is None else Path(preset_dir)
-        self.edits = Edits(runner, self._report)
+        self.edits = Edits(runner, self._report, vet=self._vet)
+        self.guard = guard
         self._stop = threading.Event()
         self._sync = threading.RLock()
         self._thread: threading.Thread | None = None
@@ -137,6 +149,12 @@ class Dashboard:
         self._world_version = first.world_version
         self.gizmos = ImpactGizmos(server, self.edits)
         self.gizmos.build(runner.params)
+        if guard is not None:
+            guard.report = self._report_refusal
+            guard.describe = self._describe
+            meta = field_meta("planner.left.0.position")  # the gizmos' range: the tree's
+            if meta.lo is not None and meta.hi is not None:
+                guard.position_bounds["/impact_gizmos/"] = (meta.lo, meta.hi)
 
         gui = server.gui
         self.message = gui.add_markdown("Connected.")
@@ -296,13 +314,22 @@ class Dashboard:
 
     # -- actions (run in the edit worker, in order) ---------------------------------------------
 
+    def _vet(self, key: str, value: Any) -> None:
+        """What a client may not ask for even within the tree's rules (raises ParamError)."""
+        if is_file_key(key):
+            check_client_file(key, value, self.runner.root)
+
     def _adopt(self, params: Params, what: str) -> str:
+        """Adopt a whole tree, or refuse it before anything changes: every check (the
+        dashboard's own, then the runner's against the robot) runs before adoption."""
+        check_client_tree(self.runner.params, params, self.runner.root)
         self.runner.set_params(params)
         self._reset()
         return f"{what}: loaded and reset"
 
     def _load(self, name: str) -> str:
-        return self._adopt(presets.load(name, self.preset_dir), f"preset {name}")
+        """A preset of the preset directory, by name only (never a path)."""
+        return self._adopt(presets.load_named(name, self.preset_dir), f"preset {name}")
 
     def _upload(self, filename: str, content: bytes) -> str:
         text = content.decode("utf-8")  # UnicodeDecodeError: refused by Edits
@@ -346,11 +373,11 @@ class Dashboard:
 
     # -- reporting and syncing -----------------------------------------------------------------
 
-    def _report(self, client: Any, text: str, error: bool) -> None:
+    def _report(self, client: Any, text: str, error: bool, *, log: bool = True) -> None:
         self.messages.append(text)
         shown = md_escape(text)
         self.message.content = f"**⚠ {shown}**" if error else shown
-        if error:
+        if error and log:
             print(f"dashboard: {text}", file=sys.stderr)
         if client is not None and client.client_id in self.server.get_clients():
             client.add_notification(
@@ -360,6 +387,19 @@ class Dashboard:
                 color="red" if error else "blue",
                 with_close_button=True,
             )
+
+    def _describe(self, handle: Any) -> str | None:
+        """The tree's key of a control (for messages about it), if it is one."""
+        for control in list(self.controls.controls.values()):
+            for i, h in enumerate(control.handles):
+                if h is handle:
+                    return control.key if len(control.handles) == 1 else f"{control.key}.{i}"
+        return None
+
+    def _report_refusal(self, client_id: int, text: str) -> None:
+        """The guard refused something this client sent (it has logged it already)."""
+        client = self.server.get_clients().get(client_id)
+        self._report(client, f"refused: {text}", True, log=False)
 
     def _on_params(self, params: Params) -> None:
         """Runner listener: every accepted tree reaches every view (and so every tab)."""
@@ -466,8 +506,12 @@ def serve(
     port: int = 8080,
     seed: int = 0,
     preset: str | None = None,
+    require_token: bool | None = None,
 ) -> int:
-    """Run the engine and the dashboard at http://HOST:PORT until Ctrl-C (exit code)."""
+    """Run the engine and the dashboard at http://HOST:PORT until Ctrl-C (exit code).
+
+    ``require_token``: None asks for a token unless ``host`` is a loopback address
+    (:func:`webapp.guard.token_required`); the URL to open, with the token, is printed."""
     try:
         check_port(host, port)
     except PortInUse as e:
@@ -482,9 +526,14 @@ def serve(
             file=sys.stderr,
         )
         return 1
-    dashboard = Dashboard(server, runner, preset=preset)
+    guard = install_guard(server, host=host, require_token=require_token)
+    dashboard = Dashboard(server, runner, preset=preset, guard=guard)
     dashboard.start()
-    print(f"juggle serve: dashboard at http://{host}:{port} (Ctrl-C to stop)", flush=True)
+    warning = exposure_warning(host, guard.token)
+    if warning:
+        print(f"juggle serve: {warning}", file=sys.stderr, flush=True)
+    urls = " or ".join(access_lines(host, port, guard.token))
+    print(f"juggle serve: dashboard at {urls} (Ctrl-C to stop)", flush=True)
 
     def on_term(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt

@@ -289,12 +289,27 @@ class ParamControls:
         for h in control.handles:
             h.on_update(on_update)
 
+    def fits(self, params: Params) -> bool:
+        """Whether the controls have the shape of ``params``: the same keys and kinds of
+        widget, and as many inputs as each list has values (else :meth:`show` rebuilds)."""
+        keys = set()
+        for leaf in leaves(params):
+            keys.add(leaf.key)
+            control = self.controls.get(leaf.key)
+            if control is None or control.kind != widget_kind(leaf):
+                return False
+            if control.kind == "numbers" and len(control.handles) != len(leaf.value):
+                return False
+        return keys == set(self.controls)
+
     def show(self, params: Params) -> None:
-        """Show ``params`` (an accepted tree), except on the view that asked for it."""
+        """Show ``params`` (an accepted tree), except on the view that asked for it; all of
+        it: a tree of another shape (more impact points, another number of joints) gets
+        new controls rather than a half-written view."""
         if self._shown is None:
             return
-        if {leaf.key for leaf in leaves(params)} != set(self.controls):
-            self.build(params)  # the tree's shape changed (e.g. a preset with more points)
+        if not self.fits(params):
+            self.build(params)
             return
         origin = self.edits.origin
         for key in changed_keys(self._shown, params):

@@ -40,11 +40,17 @@ class _Call:
 
 
 class Edits:
-    """Serialises parameter edits and commands for one :class:`Runner`."""
+    """Serialises parameter edits and commands for one :class:`Runner`.
 
-    def __init__(self, runner: Runner, report: Report) -> None:
+    ``vet(key, value)``, if given, may refuse an edit (``ParamError``) before the runner
+    sees it: what a client may not ask for even within the tree's rules."""
+
+    def __init__(
+        self, runner: Runner, report: Report, *, vet: Callable[[str, Any], None] | None = None
+    ) -> None:
         self.runner = runner
         self.report = report
+        self.vet = vet
         self._queue: queue.Queue[_Set | _Call | None] = queue.Queue()
         self._local = threading.local()
         self._thread = threading.Thread(target=self._loop, name="webapp-edits", daemon=True)
@@ -118,6 +124,8 @@ class Edits:
     def _apply(self, item: _Set | _Call) -> None:
         try:
             if isinstance(item, _Set):
+                if self.vet is not None:
+                    self.vet(item.key, item.value)
                 self._local.origin = (item.key, item.view)
                 try:
                     pending = self.runner.update(item.key, item.value)
