@@ -2,15 +2,19 @@
 
 ``playwright install`` cannot download browsers here, so the test uses the system Chromium
 (``/usr/bin/chromium`` or ``chromium`` on PATH). Where none is installed it is skipped with
-the reason, except under CI (``CI=true``), where it must run and so fails instead.
+the reason, except under CI (``CI=true``), where it must run and so fails instead. The
+dashboard runs behind its guard (Origin check on), and once with a token.
 """
 
 from __future__ import annotations
 
+import contextlib
+import http.server
 import io
 import os
 import re
 import shutil
+import threading
 import time
 from pathlib import Path
 
@@ -57,7 +61,7 @@ def _ball_poses(page) -> dict[str, list[float]]:
     )
 
 
-def test_the_dashboard_works_in_chromium(tmp_path):
+def _playwright():
     executable = _chromium()
     try:
         from playwright.sync_api import sync_playwright
@@ -65,16 +69,49 @@ def test_the_dashboard_works_in_chromium(tmp_path):
         if os.environ.get("CI") == "true":
             raise
         pytest.skip("the playwright Python package is not installed")
+    return executable, sync_playwright
+
+
+def _launch(p, executable: str, tmp_path: Path):
+    return p.chromium.launch_persistent_context(
+        str(tmp_path / "profile"),  # a fresh profile
+        executable_path=executable,
+        headless=True,
+        args=CHROMIUM_FLAGS,
+        viewport={"width": 1280, "height": 800},
+    )
+
+
+@contextlib.contextmanager
+def _page_server():
+    """Another origin on this machine: an HTTP server of one blank page (its URL)."""
+
+    class Blank(http.server.BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(b"<p>another page</p>")
+
+        def log_message(self, *args) -> None:
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Blank)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        server.shutdown()
+        thread.join(timeout=5)
+
+
+def test_the_dashboard_works_in_chromium(tmp_path):
+    executable, sync_playwright = _playwright()
     from PIL import Image
 
-    with serving("one_ball") as served, sync_playwright() as p:
-        context = p.chromium.launch_persistent_context(
-            str(tmp_path / "profile"),  # a fresh profile
-            executable_path=executable,
-            headless=True,
-            args=CHROMIUM_FLAGS,
-            viewport={"width": 1280, "height": 800},
-        )
+    with serving("one_ball") as served, _page_server() as other_origin, sync_playwright() as p:
+        context = _launch(p, executable, tmp_path)
         try:
             page = context.new_page()
             page.goto(served.url)
@@ -126,5 +163,45 @@ def test_the_dashboard_works_in_chromium(tmp_path):
             shot = tmp_path / "dashboard.png"
             page.screenshot(path=str(shot))
             assert shot.stat().st_size > 10_000
+            assert served.guard.dropped == 0  # the page sends only what the guard lets through
+
+            # a page of another origin gets no session (Chromium sends its Origin); one on
+            # this machine, as a public one is already stopped by Chromium itself
+            evil = context.new_page()
+            evil.goto(other_origin)
+            refused = served.guard.refused_connections
+            outcome = evil.evaluate(
+                """(url) => new Promise((done) => {
+                    const ws = new WebSocket(url, ["viser-v1.1.1"]);
+                    ws.onopen = () => done("open");
+                    ws.onerror = () => done("refused");
+                })""",
+                f"ws://127.0.0.1:{served.port}/",
+            )
+            assert outcome == "refused"
+            assert served.guard.refused_connections == refused + 1
+        finally:
+            context.close()
+
+
+def test_the_dashboard_opens_with_its_token_in_chromium(tmp_path):
+    executable, sync_playwright = _playwright()
+    with serving("one_ball", require_token=True) as served, sync_playwright() as p:
+        context = _launch(p, executable, tmp_path)
+        try:
+            page = context.new_page()
+            home = f"http://127.0.0.1:{served.port}/"
+            response = page.goto(home)
+            assert response is not None and response.status == 403
+            assert "token" in page.content()
+            page.goto(served.url)  # the URL `juggle serve` prints, with ?token=
+            assert page.url == home  # the token left the address bar for a cookie
+            pause = page.get_by_role("button", name="Pause")
+            pause.wait_for(timeout=30_000)
+            pause.click()
+            wait_for(lambda: served.runner.status().state == "paused")
+            page.reload()  # the cookie keeps it open
+            page.get_by_role("button", name="Resume").wait_for(timeout=30_000)
+            assert served.guard.dropped == 0
         finally:
             context.close()
