@@ -101,6 +101,8 @@ class Client:
     url: str
     headers: dict[str, str] | None = None
     """extra request headers of the websocket upgrade (Origin, Cookie, ...)"""
+    camera: bool = True
+    """send the viewer's camera at once, as a page does (it makes the tab a client)"""
     gui: dict[str, Gui] = field(default_factory=dict)
     scene: dict[str, dict] = field(default_factory=dict)
     notifications: list[dict] = field(default_factory=list)
@@ -121,7 +123,10 @@ class Client:
         )
         self._thread = threading.Thread(target=self._receive, daemon=True)
         self._thread.start()
-        # a client counts as connected once it has sent its camera
+        if self.camera:  # a client counts as connected once it has sent its camera
+            self.send_camera()
+
+    def send_camera(self) -> None:
         self.send(
             _messages.ViewerCameraMessage(
                 wxyz=(1.0, 0.0, 0.0, 0.0),

@@ -580,6 +580,32 @@ def test_malformed_frames_give_one_line_each_and_no_traceback(served, client, ca
     assert "Traceback" not in capfd.readouterr().err
 
 
+def test_a_frame_above_the_size_limit_closes_only_that_connection(served, client):
+    other = served.client()
+    try:
+        other.send_raw(b"\x00" * (served.guard.limits.frame_bytes + 1))
+        wait_for(lambda: not other.open)
+        k1 = client.one(hint_starts="controller.k1:").uuid
+        client.set_value(k1, 44.0)
+        wait_for(lambda: served.runner.params.controller.k1 == 44.0)
+    finally:
+        other.close()
+
+
+def test_nothing_but_the_camera_is_taken_before_the_camera(served, caplog):
+    """viser would set a control's state for a tab that has not sent its camera yet, and run
+    none of its callbacks: the engine and the controls would disagree."""
+    c = Client(f"ws://127.0.0.1:{served.port}", camera=False)
+    try:
+        wait_for(lambda: c.replayed)
+        speed = c.one(label="speed").uuid
+        c.set_value(speed, 2.0)
+        wait_for(lambda: any("before the viewer's camera" in x for x in _guard_lines(caplog)))
+        assert served.dashboard.speed.value == 1.0
+    finally:
+        c.close()
+
+
 def test_the_log_is_rate_limited():
     records: list[str] = []
 

@@ -383,6 +383,8 @@ class Guard:
         self._inner_process_request: Any = None
         self._admitted: weakref.WeakSet[Any] = weakref.WeakSet()
         self._buckets: dict[int, _Bucket] = {}
+        self._viewers: set[int] = set()
+        """connections that have sent their camera (viser's "connected" clients)"""
         self._uploads: dict[str, _Upload] = {}
         self._reported: dict[tuple[int, str], float] = {}
         self._checks: dict[type[Message], Callable[[int, Any], None]] = {
@@ -541,6 +543,7 @@ class Guard:
 
     def _on_disconnect(self, conn: Any) -> None:
         self._buckets.pop(conn.client_id, None)
+        self._viewers.discard(conn.client_id)
         for uuid, upload in list(self._uploads.items()):
             if upload.client_id == conn.client_id:
                 self._end_upload(uuid)
@@ -564,7 +567,13 @@ class Guard:
             check = self._checks.get(type(message))
             if check is None:
                 raise _Drop(f"{type(message).__name__} is not accepted")
+            camera = type(message) is _messages.ViewerCameraMessage
+            if not camera and client_id not in self._viewers:
+                # viser would change the control's state but run none of its callbacks
+                raise _Drop(f"{type(message).__name__} before the viewer's camera")
             check(client_id, message)
+            if camera:
+                self._viewers.add(client_id)
             return True
         except _Drop as d:
             self._dropped(client_id, d)
