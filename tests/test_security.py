@@ -246,7 +246,7 @@ def test_with_a_token_nothing_is_served_without_it():
 
 
 def test_the_token_policy_follows_the_address():
-    for host in ("127.0.0.1", "127.0.0.2", "localhost", "::1", "[::1]"):
+    for host in ("127.0.0.1", "127.0.0.2", "localhost", "::1", "[::1]", "::ffff:127.0.0.1"):
         assert not guardlib.token_required(host), host
         assert guardlib.exposure_warning(host, None) is None
     for host in ("0.0.0.0", "::", "", "192.168.1.20", "10.0.0.1", "myhost.example.org"):

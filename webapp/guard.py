@@ -106,9 +106,11 @@ def is_loopback(host: str) -> bool:
     if host.lower() == "localhost":
         return True
     try:
-        return ipaddress.ip_address(host).is_loopback
+        address = ipaddress.ip_address(host)
     except ValueError:
         return False
+    mapped = getattr(address, "ipv4_mapped", None)  # ::ffff:127.0.0.1 on a dual-stack socket
+    return (mapped or address).is_loopback
 
 
 def token_required(host: str) -> bool:
@@ -508,7 +510,8 @@ class Guard:
                     return self._refuse(connection, http.HTTPStatus.FORBIDDEN, why, peer)
                 rest = urlencode([(k, v) for k, v in pairs if k != TOKEN_QUERY])
                 response = connection.respond(http.HTTPStatus.FOUND, "")
-                response.headers["Location"] = (parts.path or "/") + (f"?{rest}" if rest else "")
+                # always to the page itself: a path from the request could lead elsewhere
+                response.headers["Location"] = "/" + (f"?{rest}" if rest else "")
                 response.headers["Set-Cookie"] = (
                     f"{self.cookie_name}={self.token}; Path=/; HttpOnly; SameSite=Strict"
                 )
