@@ -320,8 +320,8 @@ class Dashboard:
             check_client_file(key, value, self.runner.root)
 
     def _adopt(self, params: Params, what: str) -> str:
-        """Adopt a whole tree, or refuse it before anything changes: every check (the
-        dashboard's own, then the runner's against the robot) runs before adoption."""
+        """Adopt a whole tree, or refuse it before anything changes: the dashboard's own
+        checks, then the runner's (``set_params`` raises before it adopts anything)."""
         check_client_tree(self.runner.params, params, self.runner.root)
         self.runner.set_params(params)
         self._reset()
