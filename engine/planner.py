@@ -121,9 +121,10 @@ class ArmPlanner:
     For a plan it asks for one smooth approach from wherever the reference is to the impact
     (the planned point, moving along the planned normal at the planned speed, eq. (3)), a
     follow-through at that speed along the normal, and a return to its rest pose; the next
-    plan usually replaces the return, from the follow-through's moving state. A new or changed plan restarts the approach from the reference's current position,
-    velocity and acceleration, so the reference never jumps; within ``freeze_time`` of the
-    impact the plan is no longer changed."""
+    plan usually replaces the return, from the follow-through's moving state. A new or
+    changed plan restarts the approach from the reference's current position, velocity and
+    acceleration, so the reference never jumps; within ``freeze_time`` of the impact the plan
+    is no longer changed."""
 
     index: int
     contact_offset: float

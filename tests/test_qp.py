@@ -71,7 +71,7 @@ def test_under_the_arms_limits_the_bounds_and_approach_rates_are_the_arms(world)
     assert cp.limits == "robot"
     s = world.arms[0].read_state()
     ref = reference_at(s, (0.05, 0.0, 0.02))
-    pb, lay = qp(cp, s, ref, world.arms[1].read_state())
+    pb, _ = qp(cp, s, ref, world.arms[1].read_state())
     # the inequality rows cap the approach to a bound by what the arm can brake
     gap = s.q - s.q_min - cp.joint_margin_rad
     brake = cp.braking * s.ddq_max
