@@ -110,8 +110,10 @@ class Launcher:
 
     def _room(self, expected: list[tuple[float, int]], side: int, ball: int, t_arr: float) -> float:
         """Time to spare [s] if ``ball`` reaches racket ``side`` at ``t_arr``: the smallest gap
-        to another expected arrival there, minus what the racket needs between the two
-        (its move between the lanes, and at least 90 % of the pattern's even spacing 2F/N)."""
+        to another expected arrival there, minus what the racket needs between the two: the
+        quickest move between the lanes it may make (the planner's ``racket_*_limit``) and
+        its timing margin, and at least ``min_spacing`` of the pattern's even spacing 2F/N
+        (the throws' timing re-spaces the pattern after that)."""
         if not expected:
             return math.inf
         pts = self.points[side]
@@ -119,7 +121,9 @@ class Launcher:
         even = self.params.balls.min_spacing * 2.0 * self.F / max(self.count, 1)
         room = math.inf
         for t_e, lane in expected:
-            need = max(move_time(self.params.planner, pts[min(lane, len(pts) - 1)], mine), even)
+            other_point = pts[min(lane, len(pts) - 1)]
+            move = move_time(self.params.planner, other_point, mine, limit=True)
+            need = max(move + self.params.planner.timing_margin_s, even)
             room = min(room, abs(t_e - t_arr) - need)
         return room
 

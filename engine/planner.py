@@ -130,8 +130,9 @@ class ArmPlanner:
     contact_offset: float
     """ball radius + half the blade thickness [m]"""
     swing_time: float
-    """the plan is kept for its ball from swing_time/2 before the impact, and the
-    follow-through (at the impact's velocity) lasts swing_time/2 after it [s]"""
+    """the follow-through (at the impact's velocity) lasts swing_time/2 after the impact [s]"""
+    commit_time: float
+    """the plan is kept for its ball from this long before the impact [s]"""
     rest_time: float
     """time back to the rest pose when there is no ball to play [s]"""
     freeze_time: float
@@ -185,6 +186,13 @@ class ArmPlanner:
             plan.t_hit + follow + self.rest_time, State.at_rest(p_rest), State.at_rest(n_rest)
         )
 
+    def approach(self, t: float, plan: HitPlan) -> Quintic:
+        """The approach the racket would take from its reference at ``t`` to ``plan``."""
+        ps, _ = self._current(t)
+        return Quintic.between(
+            t, plan.t_hit, ps, State(plan.racket_hit, plan.v_normal * plan.normal, np.zeros(3))
+        )
+
     def set_plan(self, t: float, plan: HitPlan | None) -> None:
         """Adopt ``plan`` (None: no ball to play, go to rest); the path restarts from here."""
         current = self.plan
@@ -203,8 +211,9 @@ class ArmPlanner:
         self._to_hit(t, plan)
 
     def committed(self, t: float) -> bool:
-        """Whether the racket is in (or past the start of) its swing for the current plan."""
-        return self.plan is not None and t >= self.plan.t_hit - self.swing_time / 2
+        """Whether the racket is bound to its plan's ball (from ``commit_time`` before its
+        impact until the follow-through ends)."""
+        return self.plan is not None and t >= self.plan.t_hit - self.commit_time
 
     def finish_if_done(self, t: float) -> None:
         """End the plan once the follow-through is over (the path goes on to rest)."""
@@ -234,6 +243,7 @@ class Planner:
                 i,
                 contact_offset,
                 params.swing_time_s,
+                params.commit_time_s,
                 params.rest_time_s,
                 params.freeze_time_s,
                 pattern.rest_point(i),
@@ -243,6 +253,8 @@ class Planner:
         self.arrivals: list[Arrival] = []
         self.lanes: dict[int, int] = {}
         """lane (index of the nominal point pair) of each track"""
+        self.owners: dict[int, int] = {}
+        """the racket each track was last given to"""
         self.alpha = params.alpha
         """α of eq. (3) in the last plans (given with each update: the observer owns it)"""
         self.configure(params, ball_count)
@@ -253,6 +265,7 @@ class Planner:
         self.pattern = pattern = Pattern.from_params(params)
         for a in self.arms:
             a.swing_time = params.swing_time_s
+            a.commit_time = params.commit_time_s
             a.rest_time = params.rest_time_s
             a.freeze_time = params.freeze_time_s
             a.rest = pattern.rest_point(a.index)
@@ -272,6 +285,7 @@ class Planner:
             a.completed.clear()
         self.arrivals = []
         self.lanes = {}
+        self.owners = {}
 
     def plan_at(self, arm: int, t: float, window: float) -> HitPlan | None:
         """Racket ``arm``'s plan (current or last) whose impact time is within ``window`` [s]
@@ -316,14 +330,23 @@ class Planner:
         lanes is steered back by its next throw instead of joining another ball's lane);
         until then it takes the free lane nearest to where it arrives."""
         out = []
+        hysteresis = self.params.arm_hysteresis_m
         for est in estimates:
             cands = [a for a in (self._arrival(est, 0), self._arrival(est, 1)) if a is not None]
             cands = [a for a in cands if a.distance <= self.params.reach_m]
-            if cands:
-                out.append(min(cands, key=lambda a: a.distance))
+            if not cands:
+                continue
+            best = min(cands, key=lambda a: a.distance)
+            owner = self.owners.get(est.track)
+            kept = next((a for a in cands if a.arm == owner), None)
+            if kept is not None and kept.distance <= best.distance + hysteresis:
+                best = kept  # the same racket while the ball is about as near the other
+            self.owners[est.track] = best.arm
+            out.append(best)
         out.sort(key=lambda a: a.t)
         alive = {e.track for e in estimates}
         self.lanes = {k: v for k, v in self.lanes.items() if k in alive}
+        self.owners = {k: v for k, v in self.owners.items() if k in alive}
         n_lanes = self.pattern.lanes
         taken = {v for v in self.lanes.values() if v < n_lanes}
         for a in out:
@@ -443,17 +466,21 @@ class Planner:
             for x in mine:
                 if x.t < t + self.params.min_lead_s:
                     continue
-                if a.last_plan is not None:
-                    need = move_time(self.params, a.last_plan.ball_hit, x.p, limit=True)
-                    if x.t - a.last_hit_t < need:
-                        continue
-                chosen = x
-                break
-            if chosen is None:
-                a.set_plan(t, None)
-                continue
-            previous = current if current is not None and current.track == chosen.track else None
-            a.set_plan(t, self._plan_hit(chosen, arrivals, previous))
+                same = current is not None and current.track == x.track
+                plan = self._plan_hit(x, arrivals, current if same else None)
+                if self._reachable(a, t, plan, keep=same):
+                    chosen = plan
+                    break
+            a.set_plan(t, chosen)
+
+    def _reachable(self, arm: ArmPlanner, t: float, plan: HitPlan, *, keep: bool) -> bool:
+        """Whether the racket can get from its reference now to ``plan`` within the racket
+        speed and acceleration a move may need (``racket_*_limit``). The ball it is already
+        after keeps it while it needs no more than ``keep_margin`` times that."""
+        pp = self.params
+        speed, accel = arm.approach(t, plan).peaks()
+        f = pp.keep_margin if keep else 1.0
+        return speed <= f * pp.racket_speed_limit and accel <= f * pp.racket_acceleration_limit
 
     def references(self, t: float) -> list[Reference]:
         for a in self.arms:

@@ -43,6 +43,26 @@ class Task:
         """k₁ [1/s] of this task."""
         raise NotImplementedError
 
+    def braking(self, params: ControllerParams) -> float | None:
+        """Acceleration the correction of this task's error may ask for [its unit/s²], when
+        the arm's acceleration limits apply (``controller.limits == 'robot'``); None: the
+        report's −k₁η₁ as it stands."""
+        return None
+
+    def correction(self, state: ArmState, params: ControllerParams) -> np.ndarray:
+        """−k₁ η₁, or, under the arm's limits, −k η₁ with k = min(k₁, √(2 a/‖η₁‖)): the
+        error still falls at rate k₁ near the target, but a large one is closed no faster
+        than an arm with acceleration a can stop at it (the square-root law), so that the
+        acceleration limits never turn the correction into an overshoot."""
+        e = self.error(state)
+        k = self.gain(params)
+        a = self.braking(params) if params.limits == "robot" else None
+        if a is not None:
+            size = float(np.sqrt(e @ e))
+            if size > 0.0:
+                k = min(k, float(np.sqrt(2.0 * a / size)))
+        return -k * e
+
     def error(self, state: ArmState) -> np.ndarray:
         """η₁ (``dim``)."""
         raise NotImplementedError
@@ -56,7 +76,7 @@ class Task:
         return np.zeros(self.dim)
 
     def rows(self, state: ArmState, params: ControllerParams) -> TaskRows:
-        target = self.feed_forward(state) - self.gain(params) * self.error(state)
+        target = self.feed_forward(state) + self.correction(state, params)
         return TaskRows(self.jacobian(state), target)
 
 
@@ -67,6 +87,9 @@ class PositionTask(Task):
 
     def gain(self, params: ControllerParams) -> float:
         return params.k1
+
+    def braking(self, params: ControllerParams) -> float | None:
+        return params.correction_acceleration
 
     def error(self, state: ArmState) -> np.ndarray:
         return state.p_racket - self.reference.p
@@ -92,6 +115,9 @@ class NormalTask(Task):
     def gain(self, params: ControllerParams) -> float:
         return params.k1_orientation
 
+    def braking(self, params: ControllerParams) -> float | None:
+        return params.correction_angular_acceleration
+
     @staticmethod
     def _blade_axes(state: ArmState) -> np.ndarray:
         return state.R_racket[:, :2].T  # u, v (world frame), 2×3
@@ -106,7 +132,9 @@ class NormalTask(Task):
         return self._blade_axes(state) @ self.reference.omega
 
     def rows(self, state: ArmState, params: ControllerParams) -> TaskRows:
-        # as the base class, in one product: B (ω_ref + 2 k₁ ε)
+        if params.limits == "robot":
+            return super().rows(state, params)
+        # the report's form, in one product: B (ω_ref + 2 k₁ ε)
         B = self._blade_axes(state)
         eps = normal_error(state.normal, self.reference.n)
         return TaskRows(B @ state.J[3:], B @ (self.reference.omega + 2.0 * self.gain(params) * eps))

@@ -339,7 +339,7 @@ class BallParams:
         advanced=True,
     )
     min_spacing: float = param(
-        0.9,
+        0.6,
         "a slot needs at least this fraction of the pattern's even spacing 2F/N to the "
         "other balls' arrivals at its racket",
         lo=0.0,
@@ -537,11 +537,19 @@ class PlannerParams:
     )
     swing_time_s: float = param(
         0.06,
-        "the swing around an impact: its plan is kept for its ball from half of it before "
-        "the impact, and the follow-through at the impact's velocity lasts the other half",
+        "the swing around an impact: half of it before and half after it the racket moves "
+        "along the normal at the impact's speed (the spacing of hits allows for it)",
         unit="s",
         lo=0.02,
         hi=0.5,
+    )
+    commit_time_s: float = param(
+        0.15,
+        "from this long before its impact a racket is bound to its ball: no other ball is "
+        "considered and the plan only follows it",
+        unit="s",
+        lo=0.01,
+        hi=1.0,
     )
     racket_speed_max: float = param(
         1.5,
@@ -602,6 +610,23 @@ class PlannerParams:
         unit="s",
         lo=0.0,
         hi=0.5,
+        advanced=True,
+    )
+    arm_hysteresis_m: float = param(
+        0.05,
+        "a ball stays with the racket it was given to while it comes down no more than this "
+        "farther from that racket's nominal points than from the other's",
+        unit="m",
+        lo=0.0,
+        hi=0.5,
+        advanced=True,
+    )
+    keep_margin: float = param(
+        1.25,
+        "the ball a racket is already after stays its own while reaching it needs no more "
+        "than this times racket_speed_limit and racket_acceleration_limit",
+        lo=1.0,
+        hi=3.0,
         advanced=True,
     )
     freeze_time_s: float = param(
@@ -742,6 +767,23 @@ class ControllerParams:
         "fraction of a joint's acceleration limit the position-limit braking may plan with",
         lo=0.05,
         hi=1.0,
+        advanced=True,
+    )
+    correction_acceleration: float = param(
+        3.0,
+        "under the arm's limits, a racket position error is closed no faster than a racket "
+        "with this acceleration can stop at it (k₁ near the target)",
+        unit="m/s²",
+        lo=0.1,
+        hi=100.0,
+        advanced=True,
+    )
+    correction_angular_acceleration: float = param(
+        20.0,
+        "the same for the racket normal's error",
+        unit="rad/s²",
+        lo=0.1,
+        hi=1000.0,
         advanced=True,
     )
     cartesian_braking: float = param(
