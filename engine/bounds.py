@@ -20,3 +20,13 @@ MAX_DURATION_S = 86_400.0
 """one headless run, simulated [s]"""
 MAX_STEP_TICKS = 100_000
 """ticks one Step command may ask for"""
+MAX_PACKAGE_DIRS = 16
+"""entries of robot.package_dirs"""
+MAX_HELD_JOINTS = 64
+"""entries of robot.hold (joints outside the arms held at a set value)"""
+MAX_MESH_FILES = 64
+"""distinct visual mesh files one world may draw"""
+MAX_MESH_SHAPES = 256
+"""visual mesh shapes (instances of those files) one world may draw"""
+MAX_MESH_FACES = 4_000
+"""triangles one visual mesh file is drawn with; a finer mesh is decimated to this"""

@@ -3,18 +3,28 @@
 Any URDF works: the preset names, per arm, the file, the first and last link of the arm's
 chain, where the URDF's root sits in the world, where the racket sits on the tip and the home
 configuration. Arms that name the same file and the same mount pose share one loaded skeleton
-(one URDF holding both arms); otherwise each arm loads its own copy.
+(one URDF holding both arms); otherwise each arm loads its own copy. ``package://`` mesh URIs
+are resolved by ``engine.files`` and handed to DART's loader.
+
+Every joint outside the two chains (fingers, a head, a torso lift) is **held**: set to its
+value from ``robot.hold`` (default 0, clipped into the joint's limits) and given DART's
+``LOCKED`` actuator, which keeps its position and zero velocity through every step whatever
+the rest of the robot does (measured on dartpy 6.20: a Panda's fingers over 5 s of shaking
+the arm stay at their value to the last digit; left as the URDF has them, force actuators
+without a force, they slide 1.35 m off the hand). A ``VELOCITY`` actuator commanded 0 holds
+them as well; ``LOCKED`` needs no command, so nothing else has to remember them. The root
+joint is fixed to the world, as before.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import dartpy as dart
 import numpy as np
 
-from .files import FileAccess
+from .bounds import MAX_JOINTS
+from .files import FileAccess, RobotFiles
 from .kinematics import ArmState
 from .params import ArmParams, ParamError, RacketParams, RobotParams
 from .rotations import transform
@@ -22,6 +32,8 @@ from .rotations import transform
 _RACKET_COLOR = np.array([0.75, 0.12, 0.1])
 _HANDLE_COLOR = np.array([0.55, 0.36, 0.2])
 _ZERO = np.zeros(3)
+MIN_ARM_JOINTS = 6
+"""the blade's position and normal take 5 of an arm's joints; below 6 nothing is left"""
 
 
 class RobotError(ParamError):
@@ -35,16 +47,17 @@ def _isometry(T: np.ndarray) -> dart.math.Isometry3:
     return iso
 
 
-def load_skeleton(path: Path, name: str, key: str, access: FileAccess) -> dart.dynamics.Skeleton:
-    """Parse a URDF (already checked by ``access``) after checking the meshes it names."""
-    access.urdf_meshes(path, key=key)
+def load_skeleton(files: RobotFiles, name: str, key: str) -> dart.dynamics.Skeleton:
+    """Parse a URDF whose meshes and packages ``engine.files`` has already checked."""
     loader = dart.utils.DartLoader()
+    for package, directory in files.packages.items():
+        loader.addPackageDirectory(package, str(directory))
     opts = loader.getOptions()
     opts.mDefaultRootJointType = dart.utils.DartLoaderRootJointType.FIXED
     loader.setOptions(opts)
-    skel = loader.parseSkeleton(str(path))
+    skel = loader.parseSkeleton(str(files.urdf))
     if skel is None:
-        raise RobotError(key, f"DART could not parse {str(path)!r} as URDF")
+        raise RobotError(key, f"DART could not parse {str(files.urdf)!r} as URDF")
     skel.setName(name)
     return skel
 
@@ -100,6 +113,88 @@ class DartArm:
         self.skeleton.setVelocities(dq_all)
 
 
+def _descends(tip: dart.dynamics.BodyNode, base: dart.dynamics.BodyNode) -> bool:
+    """Whether ``base`` is a proper ancestor of ``tip``."""
+    body = tip.getParentBodyNode()
+    while body is not None:
+        if body.getName() == base.getName():
+            return True
+        body = body.getParentBodyNode()
+    return False
+
+
+@dataclass
+class HeldDofs:
+    """The dofs of a joint outside both chains, held at ``value`` by a LOCKED actuator."""
+
+    skeleton: dart.dynamics.Skeleton
+    dofs: np.ndarray
+    value: np.ndarray
+
+    def apply(self) -> None:
+        q = self.skeleton.getPositions()
+        q[self.dofs] = self.value
+        self.skeleton.setPositions(q)
+        dq = self.skeleton.getVelocities()
+        dq[self.dofs] = 0.0
+        self.skeleton.setVelocities(dq)
+
+
+def _hold_others(
+    skeletons: list[dart.dynamics.Skeleton], arms: list[DartArm], robot: RobotParams
+) -> tuple[list[HeldDofs], list[str]]:
+    """Hold every joint outside the chains (see the module docstring); returns the held
+    joints and a warning listing them (none if there are none)."""
+    wanted = {h.name: (i, h.value) for i, h in enumerate(robot.hold)}
+    chain_joint = {}
+    for arm in arms:
+        for d in arm.dofs:
+            chain_joint[(id(arm.skeleton), int(d))] = arm.name
+    held: list[HeldDofs] = []
+    described: dict[str, str] = {}
+    seen: set[str] = set()
+    for skel in skeletons:
+        for joint in skel.getJoints():
+            n = joint.getNumDofs()
+            if n == 0:
+                continue
+            dofs = [joint.getIndexInSkeleton(k) for k in range(n)]
+            owner = chain_joint.get((id(skel), dofs[0]))
+            name = joint.getName()
+            if owner is not None:
+                if name in wanted:
+                    i = wanted[name][0]
+                    raise RobotError(
+                        f"robot.hold.{i}.name", f"{name!r} is a joint of the {owner} arm's chain"
+                    )
+                continue
+            seen.add(name)
+            target = wanted.get(name, (None, 0.0))[1]
+            lo = np.array([skel.getPositionLowerLimit(d) for d in dofs])
+            hi = np.array([skel.getPositionUpperLimit(d) for d in dofs])
+            value = np.clip(np.full(n, target), lo, hi)
+            joint.setActuatorType(dart.dynamics.ActuatorType.LOCKED)
+            h = HeldDofs(skel, np.array(dofs), value)
+            h.apply()
+            held.append(h)
+            unit = "m" if joint.getType() == "PrismaticJoint" else "rad"
+            described[name] = f"{name} = {float(value[0]):.4g} {unit}"
+    for name, (i, _) in wanted.items():
+        if name not in seen:
+            raise RobotError(
+                f"robot.hold.{i}.name",
+                f"no joint {name!r} outside the arms' chains in the robot "
+                f"({', '.join(sorted(described)) or 'it has none'})",
+            )
+    if not described:
+        return held, []
+    text = (
+        f"{len(described)} joint(s) outside the arms' chains are held (robot.hold): "
+        + ", ".join(described.values())
+    )
+    return held, [text]
+
+
 def _chain_dofs(skel, base: dart.dynamics.BodyNode, tip: dart.dynamics.BodyNode) -> list[int]:
     base_dofs = {base.getDependentGenCoordIndex(i) for i in range(base.getNumDependentGenCoords())}
     return [
@@ -146,17 +241,27 @@ def _add_racket(
 def load_arms(
     world: dart.simulation.World, robot: RobotParams, access: FileAccess
 ) -> list[DartArm]:
-    """Load the arms' URDFs into ``world`` (sharing skeletons where file and mount agree)."""
+    """Load the arms' URDFs into ``world`` (see :func:`load_robot`); the arms only."""
+    return load_robot(world, robot, access)[0]
+
+
+def load_robot(
+    world: dart.simulation.World, robot: RobotParams, access: FileAccess
+) -> tuple[list[DartArm], list[HeldDofs], list[str]]:
+    """Load the arms' URDFs into ``world`` (sharing skeletons where file and mount agree),
+    hold every other joint; returns the arms, the held joints and warnings for the user."""
     skeletons: dict[tuple, dart.dynamics.Skeleton] = {}
-    result = []
+    result: list[DartArm] = []
+    warnings: list[str] = []
     racket = robot.racket
     for name, arm in (("left", robot.left), ("right", robot.right)):
         key = f"robot.{name}"
-        path = access.urdf(arm.urdf, key=f"{key}.urdf")
+        files = access.robot_files(arm.urdf, key=f"{key}.urdf", package_dirs=robot.package_dirs)
+        path = files.urdf
         ident = (str(path), tuple(arm.mount_xyz), tuple(arm.mount_rpy))
         skel = skeletons.get(ident)
         if skel is None:
-            skel = load_skeleton(path, f"robot{len(skeletons)}", f"{key}.urdf", access)
+            skel = load_skeleton(files, f"robot{len(skeletons)}", f"{key}.urdf")
             mount = _isometry(transform(arm.mount_xyz, arm.mount_rpy))
             skel.getRootJoint().setTransformFromParentBodyNode(mount)
             world.addSkeleton(skel)
@@ -172,11 +277,11 @@ def load_arms(
             raise RobotError(
                 f"{key}.tip_link", f"no link {arm.tip_link!r} in {path.name} ({', '.join(links)})"
             )
-        dofs = _chain_dofs(skel, base, tip)
-        if not dofs:
+        if not _descends(tip, base):
             raise RobotError(
                 f"{key}.tip_link", f"{arm.tip_link!r} does not descend from {arm.base_link!r}"
             )
+        dofs = _chain_dofs(skel, base, tip)
         joint_of = {
             j.getIndexInSkeleton(k): j for j in skel.getJoints() for k in range(j.getNumDofs())
         }
@@ -188,6 +293,32 @@ def load_arms(
                     f"joint {joint.getName()!r} is a {joint.getType()}; only revolute joints "
                     "are supported in the arm's chain",
                 )
+        chain = f"the chain from {arm.base_link!r} to {arm.tip_link!r}"
+        if len(dofs) < MIN_ARM_JOINTS:
+            raise RobotError(
+                f"{key}.tip_link",
+                f"{chain} has {len(dofs)} joints; an arm needs at least {MIN_ARM_JOINTS} "
+                "(the blade's position and normal take 5)",
+            )
+        if len(dofs) > MAX_JOINTS:
+            raise RobotError(
+                f"{key}.tip_link", f"{chain} has {len(dofs)} joints; at most {MAX_JOINTS}"
+            )
+        if len(dofs) == MIN_ARM_JOINTS:
+            warnings.append(
+                f"{key}: {chain} has {len(dofs)} joints: only the spin about the blade normal "
+                "is left for the manipulability term (the blade's position and normal take 5; "
+                "a 7-joint arm has two spare)"
+            )
+        for other in result:
+            if other.skeleton is skel:
+                shared = sorted(set(dofs) & {int(d) for d in other.dofs})
+                if shared:
+                    names = ", ".join(joint_of[d].getName() for d in shared)
+                    raise RobotError(
+                        f"{key}.base_link",
+                        f"{chain} shares joints with the {other.name} arm's: {names}",
+                    )
         if len(arm.home) != len(dofs):
             raise RobotError(
                 f"{key}.home", f"has {len(arm.home)} values but the chain has {len(dofs)} joints"
@@ -228,4 +359,5 @@ def load_arms(
                 jac_columns=columns,
             )
         )
-    return result
+    held, held_warnings = _hold_others(list(skeletons.values()), result, robot)
+    return result, held, warnings + held_warnings

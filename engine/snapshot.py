@@ -27,12 +27,20 @@ class VisualShape:
     body: int
     """index into Snapshot.body_transforms"""
     kind: str
-    """'box', 'cylinder' or 'sphere'"""
+    """'box', 'cylinder', 'sphere' or 'mesh'"""
     size: tuple[float, ...]
-    """box: (x, y, z); cylinder: (radius, height); sphere: (radius,)"""
+    """box: (x, y, z); cylinder: (radius, height); sphere: (radius,); mesh: its scale (x, y, z),
+    already applied to ``vertices``"""
     offset: np.ndarray
     """4×4 transform of the shape in its body's frame (read-only)"""
     color: tuple[float, float, float]
+    vertices: np.ndarray | None = None
+    """mesh: (n, 3) float32 vertices in the shape's frame, scaled (read-only)"""
+    faces: np.ndarray | None = None
+    """mesh: (m, 3) uint32 triangles (read-only)"""
+    mesh_key: str = ""
+    """mesh: the same for every shape drawing the same vertices (file, scale, part), so a
+    view can draw them as instances of one mesh"""
 
 
 @dataclass(frozen=True)
@@ -101,6 +109,8 @@ class Snapshot:
     """changes whenever the world is rebuilt (its bodies and shapes may differ)"""
     shapes: tuple[VisualShape, ...]
     """the drawable shapes of this world (the same tuple while the world is the same)"""
+    robot_warnings: tuple[str, ...] = ()
+    """what loading this world's robot had to say (held joints, a 6-joint arm, ...)"""
 
 
 @dataclass(frozen=True)

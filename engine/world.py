@@ -10,17 +10,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import dartpy as dart
 import numpy as np
 
+from .bounds import MAX_MESH_BYTES, MAX_MESH_FILES, MAX_MESH_SHAPES
 from .files import FileAccess
+from .meshes import MeshLoadError, load_parts
 from .params import ParamError, Params
-from .robot import DartArm, load_arms
+from .robot import DartArm, RobotError, load_robot
 from .snapshot import VisualShape, frozen_array
 
 MAX_BALLS = 5
 _PARK_Z = -50.0
+MESH_GREY = (0.62, 0.63, 0.65)
+"""a mesh part whose URDF and file give no colour"""
+MIN_ALPHA = 0.5
+"""visuals more transparent than this (collision helpers some URDFs show) are not drawn"""
 BALL_COLORS = (
     (1.0, 0.55, 0.0),
     (0.1, 0.6, 1.0),
@@ -61,7 +68,12 @@ class World:
         self.world.setTimeStep(wp.dt_s)
         self.world.setGravity([0.0, 0.0, -9.81])
         self.world.setCollisionDetector(_DETECTORS[wp.collision_detector]())
-        self.arms: list[DartArm] = load_arms(self.world, params.robot, access or FileAccess())
+        self.access = access or FileAccess()
+        arms, held, warnings = load_robot(self.world, params.robot, self.access)
+        self.arms: list[DartArm] = arms
+        self._held = held
+        self.warnings: list[str] = warnings
+        """what loading the robot had to say (held joints, a 6-joint arm, meshes not drawn)"""
         self.skeletons = []
         for arm in self.arms:
             if all(arm.skeleton is not s for s in self.skeletons):
@@ -128,6 +140,8 @@ class World:
 
     def reset(self) -> None:
         self.world.setTime(0.0)
+        for h in self._held:
+            h.apply()
         for arm in self.arms:
             arm.set_positions(arm.home)
         for c in self._commands:
@@ -209,14 +223,34 @@ class World:
         return frozen_array([b.getWorldTransform().matrix() for b in self.bodies])
 
     def _visual_shapes(self) -> tuple[VisualShape, ...]:
-        """The drawable shapes of the world (boxes, cylinders and spheres)."""
+        """The drawable shapes of the world: boxes, cylinders, spheres and meshes (one
+        :class:`VisualShape` per colour of a mesh file; see ``engine.meshes``)."""
         shapes = []
+        mesh_files: set[str] = set()
+        mesh_shapes = 0
         for b, body in enumerate(self.bodies):
             for sn in body.getShapeNodes():
                 if not sn.hasVisualAspect():
                     continue
                 shape = sn.getShape()
                 kind = shape.getType()
+                visual = sn.getVisualAspect()
+                rgba = visual.getRGBA()
+                if visual.isHidden() or rgba[3] < MIN_ALPHA:
+                    continue
+                color = (float(rgba[0]), float(rgba[1]), float(rgba[2]))
+                offset = frozen_array(sn.getRelativeTransform().matrix())
+                if kind == "MeshShape":
+                    mesh_shapes += 1
+                    mesh_files.add(shape.getMeshPath())
+                    if mesh_shapes > MAX_MESH_SHAPES or len(mesh_files) > MAX_MESH_FILES:
+                        raise RobotError(
+                            "robot.left.urdf",
+                            f"the robot has more than {MAX_MESH_SHAPES} visual meshes or "
+                            f"{MAX_MESH_FILES} mesh files; at most these are drawn",
+                        )
+                    shapes.extend(self._mesh_shapes(b, shape, offset, sn, color))
+                    continue
                 if kind == "BoxShape":
                     entry = ("box", tuple(float(x) for x in shape.getSize()))
                 elif kind == "CylinderShape":
@@ -225,17 +259,37 @@ class World:
                     entry = ("sphere", (float(shape.getRadius()),))
                 else:
                     continue
-                rgba = sn.getVisualAspect().getRGBA()
-                shapes.append(
-                    VisualShape(
-                        b,
-                        entry[0],
-                        entry[1],
-                        frozen_array(sn.getRelativeTransform().matrix()),
-                        (float(rgba[0]), float(rgba[1]), float(rgba[2])),
-                    )
-                )
+                shapes.append(VisualShape(b, entry[0], entry[1], offset, color))
         return tuple(shapes)
+
+    def _mesh_shapes(self, b: int, shape, offset, sn, color) -> list[VisualShape]:
+        """The parts of one MeshShape: the URDF's colour where it gives one (DART then
+        uses SHAPE_COLOR), else each part's material colour from the file, else grey."""
+        path = shape.getMeshPath()
+        scale = tuple(float(x) for x in shape.getScale())
+        try:
+            real = self.access.check(Path(path), key="robot", what="mesh", max_bytes=MAX_MESH_BYTES)
+            parts = load_parts(real, scale)
+        except (ParamError, MeshLoadError, OSError) as e:
+            self.warnings.append(f"mesh of {sn.getName()} not drawn: {e}")
+            return []
+        urdf_color = shape.getColorMode() == dart.dynamics.MeshShape.ColorMode.SHAPE_COLOR
+        out = []
+        for k, part in enumerate(parts):
+            c = color if urdf_color else (part.color or MESH_GREY)
+            out.append(
+                VisualShape(
+                    b,
+                    "mesh",
+                    scale,
+                    offset,
+                    c,
+                    vertices=part.vertices,
+                    faces=part.faces,
+                    mesh_key=f"{real}|{scale}|{k}",
+                )
+            )
+        return out
 
 
 def check_params(params: Params, access: FileAccess | None = None) -> list[int]:

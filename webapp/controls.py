@@ -51,8 +51,14 @@ def spans_decades(lo: float | None, hi: float | None) -> bool:
     return lo is not None and hi is not None and lo > 0 and hi / lo >= 10**_DECADES_FOR_NUMBER
 
 
+LIST_SEPARATOR = ":"
+"""how a list of strings (``robot.package_dirs``) is written in one text input, as in
+ROS_PACKAGE_PATH"""
+
+
 def widget_kind(leaf: Leaf) -> str:
-    """'checkbox', 'dropdown', 'text', 'slider', 'number', 'vector3' or 'numbers'."""
+    """'checkbox', 'dropdown', 'text', 'strings', 'slider', 'number', 'vector3' or
+    'numbers'."""
     tp, meta = leaf.type, leaf.meta
     if tp is bool:
         return "checkbox"
@@ -64,6 +70,8 @@ def widget_kind(leaf: Leaf) -> str:
             return "slider"
         return "number"
     item = _tuple_item(tp)
+    if item is not None and item[0] is str:
+        return "strings"
     if item is not None and _is_number(item[0]):
         length = item[1] if item[1] is not None else len(leaf.value)
         return "vector3" if length == 3 else "numbers"
@@ -163,6 +171,15 @@ def _make_control(gui: Any, leaf: Leaf) -> Control:
     if kind == "text":
         h = gui.add_text(name, str(value), hint=tip)
         return Control(leaf, kind, (h,), lambda: h.value, lambda v: setattr(h, "value", v))
+    if kind == "strings":
+        h = gui.add_text(name, LIST_SEPARATOR.join(value), hint=f"{tip} (separated by ':')")
+        return Control(
+            leaf,
+            kind,
+            (h,),
+            lambda: tuple(x for x in h.value.split(LIST_SEPARATOR) if x),
+            lambda v: setattr(h, "value", LIST_SEPARATOR.join(v)),
+        )
     tp = leaf.type
     if kind == "slider":
         step = slider_step(leaf)

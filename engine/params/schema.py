@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ..bounds import MAX_IMPACT_POINTS, MAX_JOINTS
+from ..bounds import MAX_HELD_JOINTS, MAX_IMPACT_POINTS, MAX_JOINTS, MAX_PACKAGE_DIRS
 from .tree import ParamError, param, section
 
 Vec3 = tuple[float, float, float]
@@ -139,6 +139,21 @@ class RacketParams:
 
 
 @dataclass(frozen=True)
+class HeldJoint:
+    """A joint outside both arms' chains, held at a set position (a finger, a torso lift)."""
+
+    name: str = param("", "joint name in the URDF", reset=True)
+    value: float = param(
+        0.0,
+        "position it is held at (clipped into the joint's limits)",
+        unit="rad or m",
+        lo=-10.0,
+        hi=10.0,
+        reset=True,
+    )
+
+
+@dataclass(frozen=True)
 class RobotParams:
     left: ArmParams = param(_left_arm(), "left arm (y > 0)")
     right: ArmParams = param(_right_arm(), "right arm (y < 0)")
@@ -152,6 +167,29 @@ class RobotParams:
         reset=True,
         advanced=True,
     )
+    package_dirs: tuple[str, ...] = param(
+        (),
+        "directories searched first for package://NAME/... URIs (a package itself, or a "
+        "folder holding packages; relative to the project, or absolute); files are still read "
+        "only from the allowed directories",
+        reset=True,
+        max_length=MAX_PACKAGE_DIRS,
+    )
+    hold: tuple[HeldJoint, ...] = param(
+        (),
+        "joints outside the arms' chains and their held positions; any other such joint is "
+        "held at 0 (clipped into its limits)",
+        max_length=MAX_HELD_JOINTS,
+        min_length=0,
+    )
+
+    def check(self, key: str) -> None:
+        names = [h.name for h in self.hold]
+        for i, name in enumerate(names):
+            if not name:
+                raise ParamError(f"{key}.hold.{i}.name", "needs a joint name")
+            if name in names[:i]:
+                raise ParamError(f"{key}.hold.{i}.name", f"{name!r} is listed twice")
 
 
 @dataclass(frozen=True)

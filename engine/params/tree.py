@@ -48,6 +48,8 @@ class Meta:
     """Longest list allowed (lists without a fixed length)."""
     advanced: bool = False
     """Rarely changed: the dashboard folds it away under "advanced"."""
+    min_length: int = 1
+    """Fewest entries of a list of sections (0: it may be empty)."""
 
 
 def param(
@@ -63,9 +65,10 @@ def param(
     length: int | None = None,
     max_length: int | None = None,
     advanced: bool = False,
+    min_length: int = 1,
 ) -> Any:
     """A field of the tree with its metadata (see :class:`Meta`)."""
-    meta = Meta(doc, unit, lo, hi, step, choices, reset, length, max_length, advanced)
+    meta = Meta(doc, unit, lo, hi, step, choices, reset, length, max_length, advanced, min_length)
     if isinstance(default, (list, tuple)) and not isinstance(default, str):
         return field(default=tuple(default), metadata={"meta": meta})
     if dataclasses.is_dataclass(default):
@@ -171,13 +174,17 @@ def _convert(key: str, tp: Any, value: Any, meta: Meta, default: Any) -> Any:
         if meta.max_length is not None and len(value) > meta.max_length:
             raise ParamError(key, f"at most {meta.max_length} entries, got {len(value)}")
         if dataclasses.is_dataclass(item):
-            if not value:
-                raise ParamError(key, "needs at least one entry")
+            if len(value) < meta.min_length:
+                n = meta.min_length
+                least = "one entry" if n == 1 else f"{n} entries"
+                raise ParamError(key, f"needs at least {least}")
             defaults = default if isinstance(default, tuple) and default else (item(),)
             return tuple(
                 from_dict(item, v, _join(key, i), base=defaults[min(i, len(defaults) - 1)])
                 for i, v in enumerate(value)
             )
+        if item is str:
+            return tuple(_convert(_join(key, i), str, v, meta, None) for i, v in enumerate(value))
         return tuple(
             _check_number(_join(key, i), v, meta, item is int) for i, v in enumerate(value)
         )
@@ -344,10 +351,11 @@ def leaves(tree: Any, path: str = "") -> Iterator[Leaf]:
     for f in dataclasses.fields(tree):
         key = _join(path, f.name)
         value = getattr(tree, f.name)
+        tp = hints[f.name]
         if dataclasses.is_dataclass(value):
             yield from leaves(value, key)
-        elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
-            for i, v in enumerate(value):
+        elif typing.get_origin(tp) is tuple and dataclasses.is_dataclass(typing.get_args(tp)[0]):
+            for i, v in enumerate(value):  # a list of sections (possibly empty)
                 yield from leaves(v, _join(key, i))
         else:
             yield Leaf(key, value, hints[f.name], _meta(f))
