@@ -4,6 +4,7 @@ juggle run [--preset NAME|PATH] [--balls N] [--duration S] [--seed K] [--noise S
            [--set dotted.key=value ...] [--json]
 juggle serve [--preset NAME|PATH] [--host 127.0.0.1] [--port 8080]
 juggle presets list | show NAME | validate PATH
+juggle robot home PRESET [--write]
 """
 
 from __future__ import annotations
@@ -13,10 +14,11 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 from . import presets
 from .bounds import MAX_DURATION_S
-from .files import FileAccess
+from .files import PROJECT_ROOT, FileAccess, default_roots
 from .params import ParamError, Params, parse_assignment, to_json, with_value
 
 
@@ -128,13 +130,51 @@ def cmd_presets(args: argparse.Namespace) -> int:
     if args.action == "validate":
         if not args.target:
             raise ParamError("", "presets validate needs a PATH")
-        from .world import check_params
+        from .world import validate
 
         params = presets.load(args.target)
-        check_params(params, _access(args))
+        world = validate(params, _access(args))
+        for warning in world.warnings:
+            print(f"{args.target}: warning: {warning}")
         print(f"{args.target}: valid")
         return 0
     raise ParamError("", f"unknown action {args.action!r}")
+
+
+def home_target(name_or_path: str, access: FileAccess) -> Path:
+    """Where ``robot home --write`` may write a preset: a NAME's file in presets/, or a path
+    under the project or an ``--allow-dir`` directory (never the installed descriptions)."""
+    path = presets.resolve(name_or_path).resolve()
+    writable = [PROJECT_ROOT, *(r for r in access.roots if r not in default_roots())]
+    if not any(path == r or r in path.parents for r in writable):
+        where = ", ".join(str(r) for r in writable)
+        raise ParamError(
+            "--write",
+            f"{str(path)!r} is outside the directories presets may be written to ({where}); "
+            "start with --allow-dir DIR to allow another",
+        )
+    return path
+
+
+def cmd_robot(args: argparse.Namespace) -> int:
+    from .home import find_home, with_homes
+
+    access = _access(args)
+    params = presets.load(args.preset)
+    target = home_target(args.preset, access) if args.write else None
+    homes = find_home(params, access)
+    for h in homes:
+        print(
+            f"robot.{h.side}.home = {json.dumps(list(h.q))}\n"
+            f"  blade {h.position_error_m * 1000:.3f} mm and {h.angle_error_deg:.3f}° from the "
+            f"target {[round(x, 4) for x in h.target]} (normal "
+            f"{[round(x, 3) for x in h.normal]}); manipulability {h.manipulability:.4f}; "
+            f"{h.converged} of the seeds reached it"
+        )
+    if target is not None:
+        presets.write_atomic(with_homes(params, homes), target)
+        print(f"wrote {target}")
+    return 0
 
 
 ALLOW_HELP = (
@@ -180,6 +220,20 @@ def build_parser() -> argparse.ArgumentParser:
     pre.add_argument("target", nargs="?", help="preset NAME (show) or PATH (validate)")
     pre.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     pre.set_defaults(func=cmd_presets)
+
+    robot = sub.add_parser("robot", help="robot helpers")
+    robot_sub = robot.add_subparsers(dest="action", required=True)
+    home = robot_sub.add_parser(
+        "home",
+        help="find each arm's home pose: the blade at its middle nominal impact point, "
+        "along its nominal normal",
+    )
+    home.add_argument("preset", help="preset NAME or PATH")
+    home.add_argument(
+        "--write", action="store_true", help="write the home poses into the preset (atomically)"
+    )
+    home.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
+    home.set_defaults(func=cmd_robot)
     return parser
 
 

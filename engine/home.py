@@ -25,7 +25,7 @@ import numpy as np
 
 from .files import FileAccess
 from .kinematics import manipulability_and_gradient
-from .params import ParamError, Params
+from .params import ParamError, Params, with_value
 from .rotations import normal_error
 
 SIDES = ("left", "right")
@@ -185,7 +185,7 @@ def find_home(
     margin = (
         opts.margin_rad if opts.margin_rad is not None else 2 * params.controller.joint_margin_rad
     )
-    world = World(params, access)
+    world = World(params, access, check_home=False)
     rng = np.random.default_rng(opts.seed)
     out = []
     for arm, side, (p_t, n_t) in zip(world.arms, SIDES, targets(params), strict=True):
@@ -194,8 +194,7 @@ def find_home(
 
 
 def with_homes(params: Params, homes: list[ArmHome]) -> Params:
-    """``params`` with each arm's ``home`` set to the pose found."""
-    robot = params.robot
+    """``params`` with each arm's ``home`` set to the pose found (validated as a tree)."""
     for h in homes:
-        robot = replace(robot, **{h.side: replace(getattr(robot, h.side), home=h.q)})
-    return replace(params, robot=robot)
+        params = with_value(params, f"robot.{h.side}.home", list(h.q))
+    return params

@@ -77,6 +77,12 @@ def save(
     target = directory / f"{name}.json"
     if target.exists() and not overwrite:
         raise FileExistsError(f"preset {name!r} exists; confirm to overwrite it")
+    return write_atomic(params, target)
+
+
+def write_atomic(params: Params, target: Path) -> Path:
+    """Write ``params`` to the file ``target`` atomically (temporary file, then rename)."""
+    directory = target.parent
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=directory)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:

@@ -246,10 +246,16 @@ def load_arms(
 
 
 def load_robot(
-    world: dart.simulation.World, robot: RobotParams, access: FileAccess
+    world: dart.simulation.World,
+    robot: RobotParams,
+    access: FileAccess,
+    *,
+    check_home: bool = True,
 ) -> tuple[list[DartArm], list[HeldDofs], list[str]]:
     """Load the arms' URDFs into ``world`` (sharing skeletons where file and mount agree),
-    hold every other joint; returns the arms, the held joints and warnings for the user."""
+    hold every other joint; returns the arms, the held joints and warnings for the user.
+    With ``check_home`` False a home of the wrong length or outside the limits is taken as
+    zeros or clipped (for the home helper, which is there to replace it)."""
     skeletons: dict[tuple, dart.dynamics.Skeleton] = {}
     result: list[DartArm] = []
     warnings: list[str] = []
@@ -319,7 +325,7 @@ def load_robot(
                         f"{key}.base_link",
                         f"{chain} shares joints with the {other.name} arm's: {names}",
                     )
-        if len(arm.home) != len(dofs):
+        if len(arm.home) != len(dofs) and check_home:
             raise RobotError(
                 f"{key}.home", f"has {len(arm.home)} values but the chain has {len(dofs)} joints"
             )
@@ -336,9 +342,11 @@ def load_robot(
         q_max = np.array([skel.getPositionUpperLimit(d) for d in dofs])
         dq_max = np.array([skel.getVelocityUpperLimit(d) for d in dofs])
         dq_max = np.where(np.isfinite(dq_max) & (dq_max > 0), dq_max, robot.default_velocity_limit)
-        home = np.array(arm.home)
+        home = np.array(arm.home if len(arm.home) == len(dofs) else np.zeros(len(dofs)))
         outside = (home < q_min) | (home > q_max)
-        if outside.any():
+        if not check_home:
+            home = np.clip(home, q_min, q_max)
+        elif outside.any():
             i = int(np.argmax(outside))
             raise RobotError(
                 f"{key}.home.{i}",

@@ -61,7 +61,9 @@ _DETECTORS = {
 class World:
     """DART world; see the module docstring."""
 
-    def __init__(self, params: Params, access: FileAccess | None = None) -> None:
+    def __init__(
+        self, params: Params, access: FileAccess | None = None, *, check_home: bool = True
+    ) -> None:
         wp = params.world
         self.dt = wp.dt_s
         self.world = dart.simulation.World()
@@ -69,7 +71,9 @@ class World:
         self.world.setGravity([0.0, 0.0, -9.81])
         self.world.setCollisionDetector(_DETECTORS[wp.collision_detector]())
         self.access = access or FileAccess()
-        arms, held, warnings = load_robot(self.world, params.robot, self.access)
+        arms, held, warnings = load_robot(
+            self.world, params.robot, self.access, check_home=check_home
+        )
         self.arms: list[DartArm] = arms
         self._held = held
         self.warnings: list[str] = warnings
@@ -292,15 +296,20 @@ class World:
         return out
 
 
-def check_params(params: Params, access: FileAccess | None = None) -> list[int]:
+def validate(params: Params, access: FileAccess | None = None) -> World:
     """Build the world once to check a tree's reset-time parameters and that the tree fits
-    the robot; returns the arms' joint counts (raises ParamError naming the key)."""
+    the robot; returns it (its ``warnings`` say what the user should know). Raises
+    ParamError naming the key."""
     try:
         world = World(params, access)
     except ParamError:
         raise
     except Exception as e:  # DART's own errors
         raise ParamError("robot", f"could not build the world: {e}") from e
-    joints = [len(arm.dofs) for arm in world.arms]
-    params.check_robot(joints)
-    return joints
+    params.check_robot([len(arm.dofs) for arm in world.arms])
+    return world
+
+
+def check_params(params: Params, access: FileAccess | None = None) -> list[int]:
+    """:func:`validate`, returning the arms' joint counts."""
+    return [len(arm.dofs) for arm in validate(params, access).arms]

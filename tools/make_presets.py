@@ -2,17 +2,84 @@
 
 Each preset is the full tree: the defaults with the changes listed here. Run
 `python tools/make_presets.py` after changing a default that the presets should follow.
+The third-party robots (ROBOT_PRESETS: descriptions of the example-robot-data wheel, used
+unchanged) get their home poses from `engine.home.find_home`, as `juggle robot home` does.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from engine.home import find_home, with_homes  # noqa: E402
 from engine.params import Params, to_json, with_value  # noqa: E402
+
+ERD = "package://example-robot-data/robots"
+HALF_PI = math.pi / 2
+
+
+def _arms(urdf: str, **per_side: dict) -> dict:
+    """``robot.left.*`` / ``robot.right.*`` changes: the same URDF, per-side fields."""
+    out: dict = {}
+    for side, fields in per_side.items():
+        out[f"robot.{side}.urdf"] = urdf
+        out.update({f"robot.{side}.{k}": v for k, v in fields.items()})
+    return out
+
+
+ROBOT_PRESETS: dict[str, dict] = {
+    # two copies of the Franka Panda description (real meshes), the racket's handle held
+    # between the fingers of the hand
+    "panda_pair": {
+        "balls.count": 3,
+        **_arms(
+            f"{ERD}/panda_description/urdf/panda.urdf",
+            left={
+                "base_link": "panda_link0",
+                "tip_link": "panda_hand",
+                "mount_xyz": [0.0, 0.32, 0.0],
+                "racket_xyz": [0.0, 0.0, 0.2],
+                "racket_rpy": [-HALF_PI, 0.0, 0.0],
+            },
+            right={
+                "base_link": "panda_link0",
+                "tip_link": "panda_hand",
+                "mount_xyz": [0.0, -0.32, 0.0],
+                "racket_xyz": [0.0, 0.0, 0.2],
+                "racket_rpy": [HALF_PI, 0.0, 0.0],
+            },
+        ),
+        "robot.hold": [
+            {"name": "panda_finger_joint1", "value": 0.013},
+            {"name": "panda_finger_joint2", "value": 0.013},
+        ],
+    },
+    # Rethink Baxter: one URDF with both arms; head and grippers held at 0 (the default)
+    "baxter": {
+        "balls.count": 3,
+        **_arms(
+            f"{ERD}/baxter_description/urdf/baxter.urdf",
+            left={
+                "base_link": "left_arm_mount",
+                "tip_link": "left_gripper_base_link",
+                "mount_xyz": [-0.1, 0.0, 0.0],
+                "racket_xyz": [0.0, 0.0, 0.18],
+                "racket_rpy": [HALF_PI, 0.0, 0.0],
+            },
+            right={
+                "base_link": "right_arm_mount",
+                "tip_link": "right_gripper_base_link",
+                "mount_xyz": [-0.1, 0.0, 0.0],
+                "racket_xyz": [0.0, 0.0, 0.18],
+                "racket_rpy": [-HALF_PI, 0.0, 0.0],
+            },
+        ),
+    },
+}
 
 PRESETS: dict[str, dict] = {
     "one_ball": {"balls.count": 1},
@@ -34,11 +101,19 @@ PRESETS: dict[str, dict] = {
 }
 
 
+def build(changes: dict) -> Params:
+    params = Params()
+    for key, value in changes.items():
+        params = with_value(params, key, value)
+    return params
+
+
 def main() -> None:
     for name, changes in PRESETS.items():
-        params = Params()
-        for key, value in changes.items():
-            params = with_value(params, key, value)
+        (ROOT / "presets" / f"{name}.json").write_text(to_json(build(changes)))
+    for name, changes in ROBOT_PRESETS.items():
+        params = build(changes)
+        params = with_homes(params, find_home(params))
         (ROOT / "presets" / f"{name}.json").write_text(to_json(params))
 
 
