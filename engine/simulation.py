@@ -233,6 +233,7 @@ class Simulation:
             balls=self.params.balls.count, sim_time=self.time, wall_time=self.wall_time
         )
         out["seed"] = self.seed
+        out["robot_warnings"] = list(self.world.warnings)
         measured = self.observer.alpha_measured.median()
         out["launches"] = self.launcher.launches
         out["tracks"] = {
@@ -304,4 +305,5 @@ class Simulation:
             pattern_flight_time=self.planner.pattern.flight_time,
             world_version=self.world_version,
             shapes=world.shapes,
+            robot_warnings=tuple(world.warnings),
         )

@@ -32,6 +32,7 @@ from engine.snapshot import Snapshot, Status
 
 from .controls import ParamControls
 from .edits import Edits
+from .home import add_home_button
 from .plots import Plots
 from .scene import SHADOWS, ImpactGizmos, SceneView
 
@@ -146,7 +147,12 @@ class Dashboard:
             self._build_run()
         with tabs.add_tab("Tuning", viser.Icon.ADJUSTMENTS) as tuning:
             pass
-        self.controls = ParamControls(server, self.edits, parent=tuning)
+        self.controls = ParamControls(
+            server,
+            self.edits,
+            parent=tuning,
+            extras={"robot": lambda: add_home_button(server, runner, self.edits, self._report)},
+        )
         self.controls.build(runner.params)
         with tabs.add_tab("Presets", viser.Icon.FILE_DOWNLOAD):
             self._build_presets(preset)
@@ -156,6 +162,7 @@ class Dashboard:
         self.plot_panel.dock_left()
         self.plot_panel.set_width(330)
         runner.listeners.append(self._on_params)
+        self._robot_notes(first)
 
     # -- GUI -----------------------------------------------------------------------------------
 
@@ -362,6 +369,11 @@ class Dashboard:
                 with_close_button=True,
             )
 
+    def _robot_notes(self, snap: Snapshot) -> None:
+        """Say what loading the (new) robot had to say: held joints, a 6-joint arm."""
+        if snap.robot_warnings:
+            self._report(None, "robot: " + "; ".join(snap.robot_warnings), False)
+
     def _on_params(self, params: Params) -> None:
         """Runner listener: every accepted tree reaches every view (and so every tab)."""
         with self._sync:
@@ -404,6 +416,7 @@ class Dashboard:
                         with self._sync, self.server.atomic():
                             self.scene.rebuild(snap.shapes, snap)
                         self._world_version = snap.world_version
+                        self._robot_notes(snap)
                     if watched:
                         with self._sync, self.server.atomic():
                             self.scene.draw(snap)

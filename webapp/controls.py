@@ -256,6 +256,9 @@ class ParamControls:
     """GUI container the controls live in (a tab), None for the panel's root"""
     expand: tuple[str, ...] = ("controller",)
     """top-level sections whose folder starts open"""
+    extras: dict[str, Callable[[], None]] = field(default_factory=dict)
+    """section name → adds more to that section's folder (called inside it after its
+    controls, at every build)"""
     controls: dict[str, Control] = field(default_factory=dict)
     _tops: list[Any] = field(default_factory=list)
     _shown: Params | None = None
@@ -284,6 +287,10 @@ class ParamControls:
                 control = _make_control(gui, leaf)
             self._attach(control)
             self.controls[leaf.key] = control
+        for name, add in self.extras.items():
+            if (name,) in folders:
+                with folders[(name,)]:
+                    add()
         self._shown = params
 
     def _attach(self, control: Control) -> None:

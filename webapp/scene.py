@@ -1,7 +1,10 @@
 """The 3D view: the DART world's own shapes, balls, parabolas, plans and impact-point gizmos.
 
 The robot is one batched mesh per shape kind (box, cylinder, sphere; instances scaled to
-each shape), so a frame moves every link with a few messages; the parabolas, planned throws,
+each shape) and one per distinct mesh part (a URDF's mesh file, one part per colour,
+instanced on every body that shows it: two copies of an arm share their meshes), so a frame
+moves every link with a few messages, and a group whose bodies did not move (a robot's base,
+its held head) sends none; the parabolas, planned throws,
 racket normals and trails are one line-segment node each, whose arrays are replaced in
 place. Nothing is created or removed per frame. Toon shading, no shadow maps and pixel-wide
 lines keep a frame cheap for a browser that renders in software.
@@ -83,10 +86,16 @@ def floor_height(shapes: Sequence[VisualShape], transforms: Sequence[np.ndarray]
     )
     z = 0.0
     for s in shapes:
+        T = np.asarray(transforms[s.body]) @ s.offset
+        if s.kind == "mesh":
+            assert s.vertices is not None
+            lo, hi = s.vertices.min(axis=0), s.vertices.max(axis=0)
+            box = np.c_[lo + (corners[:, :3] + 0.5) * (hi - lo), np.ones(len(corners))]
+            z = min(z, float((T @ box.T)[2].min()))
+            continue
         extent = np.array(_shape_scale(s)) * (1.0 if s.kind == "box" else 2.0)
         if s.kind == "cylinder":
             extent[2] /= 2.0  # height, not a radius
-        T = np.asarray(transforms[s.body]) @ s.offset
         world = (T @ (corners * np.r_[extent, 1.0]).T).T
         z = min(z, float(world[:, 2].min()))
     return z
@@ -329,6 +338,32 @@ class SceneView:
             self._groups.append(
                 (np.array([s.body for s in group]), np.array([s.offset for s in group]))
             )
+        # One batched mesh per distinct mesh part, instanced on every body that shows it.
+        parts: dict[str, list[VisualShape]] = {}
+        for s in robot:
+            if s.kind == "mesh":
+                parts.setdefault(s.mesh_key, []).append(s)
+        for k, group in enumerate(parts.values()):
+            n = len(group)
+            self.meshes.append(
+                scene.add_batched_meshes_simple(
+                    f"/robot/mesh_{k}",
+                    group[0].vertices,
+                    group[0].faces,
+                    batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+                    batched_positions=np.zeros((n, 3)),
+                    batched_scales=np.ones((n, 3)),
+                    batched_colors=np.array([_rgb255(_linear(s.color)) for s in group], np.uint8),
+                    lod="off",
+                    material=MATERIAL,
+                    cast_shadow=SHADOWS,
+                    receive_shadow=SHADOWS,
+                )
+            )
+            self._groups.append(
+                (np.array([s.body for s in group]), np.array([s.offset for s in group]))
+            )
+        self._sent: list[np.ndarray | None] = [None] * len(self.meshes)
 
         balls = sorted(
             (s for s in shapes if s.body >= self.ball_body0 and s.kind == "sphere"),
@@ -371,8 +406,13 @@ class SceneView:
 
     def draw(self, snap: Snapshot) -> None:
         T = np.asarray(snap.body_transforms, dtype=float)
-        for mesh, (bodies, offsets) in zip(self.meshes, self._groups, strict=True):
-            W = T[bodies] @ offsets
+        for g, (mesh, (bodies, offsets)) in enumerate(zip(self.meshes, self._groups, strict=True)):
+            pose = T[bodies]
+            sent = self._sent[g]
+            if sent is not None and np.array_equal(sent, pose):
+                continue  # nothing of it moved: no message
+            self._sent[g] = pose
+            W = pose @ offsets
             mesh.batched_positions = W[:, :3, 3].astype(np.float32)
             mesh.batched_wxyzs = quat_from_matrices(W[:, :3, :3]).astype(np.float32)
         for ball, active, p in zip(self.balls, snap.ball_active, snap.ball_positions, strict=False):
