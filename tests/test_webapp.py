@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from engine import presets
+from engine.files import example_robot_data_dir
 from engine.params import Params, get_value, leaves, loads, to_json
 from engine.rotations import quat_z_to
 from tests.conftest_web import free_port, serving, wait_for
@@ -341,3 +342,32 @@ def test_serve_refuses_a_busy_port_with_a_clear_message(capsys):
 
 def test_a_free_port_passes_the_check():
     check_port("127.0.0.1", free_port())
+
+
+# -- robots with meshes ------------------------------------------------------------------------
+
+
+@pytest.mark.skipif(example_robot_data_dir() is None, reason="example-robot-data is not installed")
+def test_switching_to_a_mesh_robot_redraws_its_meshes_and_back(served, client, preset_dir):
+    shutil.copy(presets.PRESET_DIR / "panda_pair.json", preset_dir / "panda_pair.json")
+    served.dashboard.preset_list.options = presets.list_presets(preset_dir)
+    assert not any(n.startswith("/robot/mesh_") for n in client.scene)
+    client.set_value(client.one(label="preset").uuid, "panda_pair")
+    client.click(client.one(label="Load").uuid)
+    wait_for(lambda: any(n.startswith("/robot/mesh_") for n in client.scene), timeout=60)
+    meshes = [v for n, v in client.scene.items() if n.startswith("/robot/mesh_")]
+    assert all(len(m["vertices"]) > 0 and len(m["faces"]) > 0 for m in meshes)
+    wait_for(lambda: any("held" in m for m in served.dashboard.messages))
+    client.set_value(client.one(label="preset").uuid, "one_ball")
+    client.click(client.one(label="Load").uuid)
+    wait_for(lambda: not any(n.startswith("/robot/mesh_") for n in client.scene), timeout=60)
+    assert "/robot/box" in client.scene
+
+
+def test_find_home_pose_sets_both_homes_through_the_runner(served, client):
+    before = served.runner.params.robot
+    client.click(client.one(label="Find home pose").uuid)
+    wait_for(lambda: any("home poses set" in m for m in served.dashboard.messages), timeout=60)
+    after = served.runner.params.robot
+    assert after.left.home != before.left.home and after.right.home != before.right.home
+    wait_for(lambda: "robot.left.home" in served.runner.status().pending_reset)
