@@ -293,10 +293,6 @@ class FileAccess:
             meshes.append(self._mesh(uri, urdf, key=key, package_dirs=package_dirs, out=packages))
         return RobotFiles(urdf, tuple(dict.fromkeys(meshes)), packages)
 
-    def urdf_meshes(self, urdf: Path, *, key: str) -> list[Path]:
-        """Check every mesh file ``urdf`` names; returns them (raises on the first bad one)."""
-        return list(self.robot_files(str(urdf), key=key).meshes)
-
     def _mesh(
         self,
         uri: str,

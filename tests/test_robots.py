@@ -110,7 +110,7 @@ def test_a_package_is_found_by_its_package_xml_through_package_dirs_or_ros_packa
     with pytest.raises(FileAccessError) as e:
         access.robot_files(str(other / "arm.urdf"), key="robot.left.urdf")
     assert "package 'robot_description' not found" in e.value.message
-    assert "ROS_PACKAGE_PATH" not in e.value.message or "searched" in e.value.message
+    assert "searched" in e.value.message and f"the folders above {other}" in e.value.message
     found = access.robot_files(str(other / "arm.urdf"), key="k", package_dirs=[str(ws)])
     assert found.packages["robot_description"] == ws / "src_of_robot"
     monkeypatch.setenv("ROS_PACKAGE_PATH", str(ws))
