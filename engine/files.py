@@ -29,7 +29,9 @@ of package NAME found in this order:
 
 In 1, 2 and 4 a directory D gives NAME when D is itself the package (its name is NAME, or
 its ``package.xml`` says ``<name>NAME</name>``) or when it holds one (``D/NAME``, or a
-sub-folder whose ``package.xml`` names NAME). A preset's ``urdf`` may use the same form
+sub-folder whose ``package.xml`` names NAME); a ``package.xml`` is only read under an allowed
+root, so searching reads no file elsewhere (it sees which folders exist, nothing more). A
+preset's ``urdf`` may use the same form
 (``package://example-robot-data/robots/panda_description/urdf/panda.urdf``), found by 1–3
 and 5: this is how the shipped third-party presets name their files without a
 machine-specific path.
@@ -42,7 +44,7 @@ import re
 import site
 import sysconfig
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -107,7 +109,14 @@ def default_roots() -> tuple[Path, ...]:
 # ----------------------------------------------------------------------------------------------
 
 
-def _package_xml_name(d: Path) -> str | None:
+Readable = Callable[[Path], bool]
+"""whether a (resolved) path lies under an allowed root"""
+
+
+def _package_xml_name(d: Path, readable: Readable) -> str | None:
+    """The ``<name>`` of ``d/package.xml``, read only where files may be read."""
+    if not readable((d / "package.xml").resolve()):
+        return None
     try:
         with (d / "package.xml").open("rb") as f:
             head = f.read(65536)
@@ -117,14 +126,14 @@ def _package_xml_name(d: Path) -> str | None:
     return m.group(1).decode("utf-8", "replace") if m else None
 
 
-def _is_package(d: Path, name: str) -> bool:
-    return d.is_dir() and (d.name == name or _package_xml_name(d) == name)
+def _is_package(d: Path, name: str, readable: Readable) -> bool:
+    return d.is_dir() and (d.name == name or _package_xml_name(d, readable) == name)
 
 
-def _package_in(d: Path, name: str, *, scan: bool = True) -> Path | None:
+def _package_in(d: Path, name: str, readable: Readable, *, scan: bool = True) -> Path | None:
     """``d`` if it is package ``name``, else a package ``name`` directly inside it (by folder
     name, or with ``scan`` by the ``package.xml`` of its sub-folders)."""
-    if _is_package(d, name):
+    if _is_package(d, name, readable):
         return d
     if (d / name).is_dir():
         return d / name
@@ -135,7 +144,7 @@ def _package_in(d: Path, name: str, *, scan: bool = True) -> Path | None:
     except OSError:
         return None
     for sub in subdirs[:256]:
-        if _package_xml_name(sub) == name:
+        if _package_xml_name(sub, readable) == name:
             return sub
     return None
 
@@ -161,10 +170,16 @@ def _places(package_dirs: Sequence[str], near: Path | None) -> Iterator[tuple[st
 
 
 def find_package(
-    name: str, *, package_dirs: Sequence[str] = (), near: Path | None = None
+    name: str,
+    *,
+    package_dirs: Sequence[str] = (),
+    near: Path | None = None,
+    readable: Readable = lambda p: True,
 ) -> tuple[Path | None, list[str]]:
     """The directory of package ``name`` (see the module docstring) and the places
-    searched (for an error message)."""
+    searched (for an error message). Folders are matched by name anywhere, but a
+    ``package.xml`` is read only where ``readable`` allows: the search reads no file outside
+    the allowed roots (it only sees which folders exist)."""
     searched: list[str] = []
     for origin, d, share in _places(package_dirs, near):
         if share:
@@ -172,7 +187,7 @@ def find_package(
             searched.append(f"{d}/{name} ({origin})")
         else:
             upward = origin == "above the URDF"
-            found = _package_in(d, name, scan=not upward) if d.is_dir() else None
+            found = _package_in(d, name, readable, scan=not upward) if d.is_dir() else None
             if not upward:
                 searched.append(f"{d} ({origin})")
         if found is not None:
@@ -253,7 +268,9 @@ class FileAccess:
         name, rest = split_package_uri(uri)
         if not name:
             raise FileAccessError(key, f"{what} {uri!r} names no package")
-        d, searched = find_package(name, package_dirs=package_dirs, near=near)
+        d, searched = find_package(
+            name, package_dirs=package_dirs, near=near, readable=self._allowed
+        )
         if d is None:
             raise FileAccessError(
                 key,
