@@ -67,3 +67,30 @@ def sample(p: np.ndarray, v: np.ndarray, duration: float, n: int) -> np.ndarray:
     """``n`` points of the parabola over the next ``duration`` [s] (for drawing)."""
     t = np.linspace(0.0, max(duration, 0.0), n)[:, None]
     return p + v * t + 0.5 * GRAVITY * t * t
+
+
+def closest_approach(
+    p1: np.ndarray,
+    v1: np.ndarray,
+    t1: float,
+    p2: np.ndarray,
+    v2: np.ndarray,
+    t2: float,
+    t_from: float,
+    t_to: float | np.ndarray,
+) -> float | np.ndarray:
+    """Smallest distance [m] between two balls in free flight over [t_from, t_to]: ball i is
+    at p_i with velocity v_i at time t_i. Both fall with the same g, so their relative motion
+    is uniform, r(t) = r₀ + w (t − t_from), and the closest point has a closed form.
+
+    ``v1`` may be (k, 3) and ``t_to`` (k,): k candidate throws of ball 1 at once."""
+    v1 = np.atleast_2d(v1)
+    s1, s2 = t_from - t1, t_from - t2
+    r0 = (p1 + v1 * s1 + 0.5 * GRAVITY * s1 * s1) - (p2 + v2 * s2 + 0.5 * GRAVITY * s2 * s2)
+    w = (v1 + GRAVITY * s1) - (v2 + GRAVITY * s2)
+    span = np.maximum(np.asarray(t_to, dtype=float) - t_from, 0.0)
+    ww = np.einsum("ij,ij->i", w, w)
+    tau = np.where(ww > 1e-12, -np.einsum("ij,ij->i", r0, w) / np.maximum(ww, 1e-12), 0.0)
+    tau = np.clip(tau, 0.0, span)
+    d = np.linalg.norm(r0 + w * tau[:, None], axis=1)
+    return d if d.size > 1 else float(d[0])

@@ -64,7 +64,10 @@ class Launcher:
         return self.pattern.lane_of_ball(ball)
 
     def _release_point(self, ball: int, side: int) -> np.ndarray:
-        return self.points[side][self.lane(ball)] + np.array([0.0, 0.0, self.h])
+        """Above the racket's middle nominal point, where it waits: the first hit needs no
+        move, and sends the ball on to its own lane."""
+        middle = self.pattern.rest_point(side)[0]
+        return middle + np.array([0.0, 0.0, self.h])
 
     def _schedule(self, ball: int, side: int, t_arrival: float) -> None:
         self.pending[ball] = Launch(
@@ -117,7 +120,7 @@ class Launcher:
         if not expected:
             return math.inf
         pts = self.points[side]
-        mine = pts[self.lane(ball)]
+        mine = self.pattern.rest_point(side)[0]
         even = self.params.balls.min_spacing * 2.0 * self.F / max(self.count, 1)
         room = math.inf
         for t_e, lane in expected:

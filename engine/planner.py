@@ -26,7 +26,7 @@ from . import flight, impact
 from .kinematics import Reference
 from .observer import BallEstimate
 from .params import PlannerParams
-from .pattern import Pattern, move_time, nominal_flight_time, other
+from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
 from .rotations import cross, rotate_towards
 from .trajectory import Quintic, State
 
@@ -255,6 +255,8 @@ class Planner:
         """lane (index of the nominal point pair) of each track"""
         self.owners: dict[int, int] = {}
         """the racket each track was last given to"""
+        self._segments: list = []
+        """the balls' predicted free flights (see :meth:`_flight_segments`)"""
         self.alpha = params.alpha
         """α of eq. (3) in the last plans (given with each update: the observer owns it)"""
         self.configure(params, ball_count)
@@ -326,9 +328,9 @@ class Planner:
         """Each confirmed track's next arrival at the racket whose nominal points are nearest,
         with its lane.
 
-        A track keeps its lane once a racket has swung at it (so a ball that drifts between
-        lanes is steered back by its next throw instead of joining another ball's lane);
-        until then it takes the free lane nearest to where it arrives."""
+        A new track takes the free lane nearest to where it arrives and keeps it (so a ball
+        that drifts between lanes is steered back by its next throw instead of joining
+        another ball's lane)."""
         out = []
         hysteresis = self.params.arm_hysteresis_m
         for est in estimates:
@@ -349,14 +351,19 @@ class Planner:
         self.owners = {k: v for k, v in self.owners.items() if k in alive}
         n_lanes = self.pattern.lanes
         taken = {v for v in self.lanes.values() if v < n_lanes}
+        rank = {lane: i for i, lane in enumerate(lane_order(n_lanes))}
         for a in out:
             lane = self.lanes.get(a.track)
             if lane is None or lane >= n_lanes:
                 pts = self.pattern.points[a.arm][:n_lanes]
-                order = np.argsort(np.hypot(*(pts[:, :2] - a.p[:2]).T))
-                free = [int(k) for k in order if int(k) not in taken]
-                lane = free[0] if free else int(order[0])
+                dist = np.hypot(*(pts[:, :2] - a.p[:2]).T)
+                # nearest first; lanes about as near (1 cm) in the order balls take them, so
+                # that a ball arriving between two lanes does not flip between them
+                order = sorted(range(n_lanes), key=lambda k: (round(float(dist[k]), 2), rank[k]))
+                free = [k for k in order if k not in taken]
+                lane = free[0] if free else order[0]
                 taken.add(lane)
+                self.lanes[a.track] = lane  # kept from now on
             a.lane = lane
         return out
 
@@ -406,7 +413,9 @@ class Planner:
         this racket (thrown on after about one flight time, to the point of their lane). Each
         needs a gap of at least the racket's move time between the two impact points; among
         the flight times within ``flight_time_adjust_s`` of the nominal one that leave every
-        gap, the nearest to nominal wins; if none does, the one with the most room.
+        gap and keep the ball ``ball_clearance_m`` from every other ball's path (free flight
+        until its next impact, or the throw planned for it), the nearest to nominal wins; if
+        none does, the clear one with the most room, else the one that passes farthest.
         """
         pp = self.params
         adjust = pp.flight_time_adjust_s
@@ -421,29 +430,51 @@ class Planner:
                 t_e, p_e = a.t + F, self.pattern.points[there][a.lane]
             expected_t.append(t_e)
             expected_need.append(move_time(pp, p_e, target) + pp.timing_margin_s)
-        if adjust <= 0.0 or not expected_t:
+        segments = [s for s in self._segments if s[0] != arr.track]
+        if adjust <= 0.0 or not (expected_t or segments):
             return F
-        t_e = np.array(expected_t)
-        need = np.array(expected_need)
+        t_e = np.array(expected_t) if expected_t else np.zeros(0)
+        need = np.array(expected_need) if expected_need else np.zeros(0)
 
-        def room(f: float) -> float:
-            return float(np.min(np.abs(t_e - (arr.t + f)) - need))
+        def assess(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """(timing room [s], clearance [m]) of each flight time in ``f``."""
+            if t_e.size:
+                room = np.min(np.abs(t_e[None, :] - (arr.t + f)[:, None]) - need[None, :], axis=1)
+            else:
+                room = np.full(f.size, np.inf)
+            clear = np.full(f.size, np.inf)
+            if segments:
+                v_out = (target - arr.p - 0.5 * flight.GRAVITY * (f**2)[:, None]) / f[:, None]
+                for _, p2, v2, t2, t_end in segments:
+                    if t_end <= arr.t:
+                        continue
+                    d = flight.closest_approach(
+                        arr.p, v_out, arr.t, p2, v2, t2, arr.t, np.minimum(arr.t + f, t_end)
+                    )
+                    clear = np.minimum(clear, d)
+            return room, clear
 
+        gap = pp.ball_clearance_m
         if previous is not None and previous.track == arr.track:
             f_prev = previous.flight_time
-            if abs(f_prev - F) <= adjust + 1e-9 and room(f_prev) >= 0.0:
-                return f_prev  # hysteresis: keep a choice that still works
+            if abs(f_prev - F) <= adjust + 1e-9:
+                room, clear = assess(np.array([f_prev]))
+                if room[0] >= 0.0 and clear[0] >= gap:
+                    return f_prev  # hysteresis: keep a choice that still works
         grid = round(2 * adjust / pp.flight_time_grid_s) + 1
         candidates = F + np.linspace(-adjust, adjust, grid)
         candidates = candidates[candidates > pp.min_flight_time_s]
         if len(candidates) == 0:
             return F
-        rooms = np.array([room(f) for f in candidates])
-        ok = rooms >= 0.0
+        rooms, clears = assess(candidates)
+        clear = clears >= gap
+        ok = (rooms >= 0.0) & clear
         if ok.any():
             c = candidates[ok]
             return float(c[np.argmin(np.abs(c - F))])
-        return float(candidates[np.argmax(rooms)])
+        if clear.any():
+            return float(candidates[clear][np.argmax(rooms[clear])])
+        return float(candidates[np.argmax(clears)])
 
     def update(self, t: float, estimates: list[BallEstimate], alpha: float) -> None:
         """Re-plan every racket's next hit from the current estimates, with the model's α of
@@ -453,6 +484,7 @@ class Planner:
             a.finish_if_done(t)
         arrivals = self.predict_arrivals(estimates)
         self.arrivals = arrivals
+        self._segments = self._flight_segments(t, estimates, arrivals)
         for a in self.arms:
             mine = [x for x in arrivals if x.arm == a.index]
             current = a.plan
@@ -472,6 +504,28 @@ class Planner:
                     chosen = plan
                     break
             a.set_plan(t, chosen)
+
+    def _flight_segments(
+        self, t: float, estimates: list[BallEstimate], arrivals: list[Arrival]
+    ) -> list[tuple[int, np.ndarray, np.ndarray, float, float]]:
+        """Where the balls will be: (track, p, v, t, until) free-flight pieces — each track
+        from its estimate until its next arrival at a racket, and the throws already planned
+        (from their impact for their flight time)."""
+        due = {a.track: a.t for a in arrivals}
+        out = [(e.track, e.p, e.v, e.t, due.get(e.track, e.t + 1.0)) for e in estimates]
+        for a in self.arms:
+            plan = a.plan
+            if plan is not None:
+                out.append(
+                    (
+                        plan.track,
+                        plan.ball_hit,
+                        plan.v_out,
+                        plan.t_hit,
+                        plan.t_hit + plan.flight_time,
+                    )
+                )
+        return out
 
     def _reachable(self, arm: ArmPlanner, t: float, plan: HitPlan, *, keep: bool) -> bool:
         """Whether the racket can get from its reference now to ``plan`` within the racket

@@ -650,6 +650,14 @@ class PlannerParams:
         hi=0.5,
         advanced=True,
     )
+    ball_clearance_m: float = param(
+        0.07,
+        "a throw keeps the ball at least this far (centre to centre) from every other ball's "
+        "predicted path, if a flight time within flight_time_adjust_s allows it",
+        unit="m",
+        lo=0.0,
+        hi=0.5,
+    )
     arm_hysteresis_m: float = param(
         0.05,
         "a ball stays with the racket it was given to while it comes down no more than this "
