@@ -336,7 +336,8 @@ class BallParams:
     count: int = param(1, "number of balls in play", lo=0, hi=5, step=1)
     launch_height_m: float = param(
         0.45,
-        "a ball is introduced this far above the impact point it falls on",
+        "a ball is introduced this far above the racket's waiting point; about the pattern's "
+        "apex rise g·F²/8 gives its first hit the pattern's racket speed",
         unit="m",
         lo=0.05,
         hi=2.0,
@@ -412,7 +413,7 @@ class ObserverParams:
     """One Kalman filter per ball on eq. (1)."""
 
     accel_noise: float = param(
-        0.5,
+        0.1,
         "white acceleration noise of the filter's model",
         unit="m/s²",
         lo=0.0,
@@ -676,7 +677,7 @@ class PlannerParams:
         advanced=True,
     )
     freeze_time_s: float = param(
-        0.03,
+        0.06,
         "a plan is no longer changed this close to its impact",
         unit="s",
         lo=0.0,
