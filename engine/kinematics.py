@@ -70,6 +70,18 @@ class ArmState:
         return self.J[:3] - skew_stack(r[None, :])[0] @ self.J[3:]
 
 
+def joint_acceleration_ratio(state: ArmState, a: np.ndarray) -> float:
+    """How much of its joints' acceleration limits the arm needs, at this pose, to accelerate
+    the blade centre by ``a`` [m/s²]: max_i |θ̈_i|/θ̈_max,i for the θ̈ = W J_vᵀ (J_v W J_vᵀ)⁻¹ a
+    that spreads the effort over the joints by their limits (W = diag(θ̈_max²)); the normal
+    is left free, and velocity-dependent terms are neglected."""
+    Jv = state.J[:3]
+    W = state.ddq_max**2
+    JW = Jv * W
+    qdd = JW.T @ np.linalg.solve(JW @ Jv.T, a)
+    return float(np.max(np.abs(qdd) / state.ddq_max))
+
+
 def skew_stack(z: np.ndarray) -> np.ndarray:
     """[z_k]× for each row z_k of an (n, 3) array: shape (n, 3, 3)."""
     S = np.zeros((z.shape[0], 3, 3))

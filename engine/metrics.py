@@ -67,9 +67,13 @@ class LimitUsage:
         self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         """per arm: the previous velocity and acceleration"""
         self._tick_over = dict.fromkeys(self.KINDS, False)
+        self.latest: dict[int, dict[str, float]] = {}
+        """per arm, this tick's largest ratio to its limit of each kind (for the plots)"""
+        self._arm = 0
 
     def _ratio(self, kind: str, values: np.ndarray, limit: np.ndarray) -> None:
         r = float(np.max(np.abs(values) / limit))
+        self.latest.setdefault(self._arm, {})[kind] = r
         self.seen[kind] = True
         if r > self.peak[kind]:
             self.peak[kind] = r
@@ -78,6 +82,7 @@ class LimitUsage:
 
     def motion(self, arm: int, v: np.ndarray, v_max, a_max, j_max) -> None:
         """Joint velocities of ``arm`` this tick (the first after a reset starts at rest)."""
+        self._arm = arm
         last_v, last_a = self._last.get(arm, (np.zeros_like(v), np.zeros_like(v)))
         a = (v - last_v) / self.dt
         self._ratio("velocity", v, v_max)
@@ -85,7 +90,9 @@ class LimitUsage:
         self._ratio("jerk", (a - last_a) / self.dt, j_max)
         self._last[arm] = (v.copy(), a)
 
-    def effort(self, tau: np.ndarray, tau_max) -> None:
+    def effort(self, arm: int, tau: np.ndarray, tau_max) -> None:
+        """Joint torques of ``arm`` this tick (the loop's demand, before clipping)."""
+        self._arm = arm
         self._ratio("effort", tau, tau_max)
 
     def end_tick(self) -> None:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import flight, impact
-from .kinematics import Reference
+from .kinematics import ArmState, Reference, joint_acceleration_ratio
 from .observer import BallEstimate
 from .params import PlannerParams
 from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
@@ -255,6 +255,7 @@ class Planner:
         """lane (index of the nominal point pair) of each track"""
         self.owners: dict[int, int] = {}
         """the racket each track was last given to"""
+        self._states: list[ArmState] | None = None
         self._segments: list = []
         """the balls' predicted free flights (see :meth:`_flight_segments`)"""
         self.alpha = params.alpha
@@ -476,10 +477,18 @@ class Planner:
             return float(candidates[clear][np.argmax(rooms[clear])])
         return float(candidates[np.argmax(clears)])
 
-    def update(self, t: float, estimates: list[BallEstimate], alpha: float) -> None:
+    def update(
+        self,
+        t: float,
+        estimates: list[BallEstimate],
+        alpha: float,
+        states: list[ArmState] | None = None,
+    ) -> None:
         """Re-plan every racket's next hit from the current estimates, with the model's α of
-        eq. (3) (the observer's: it owns the model α, and learns it if asked to)."""
+        eq. (3) (the observer's: it owns the model α, and learns it if asked to) and the
+        arms' current ``states`` (joint encoders: what their joints can do at this pose)."""
         self.alpha = alpha
+        self._states = states
         for a in self.arms:
             a.finish_if_done(t)
         arrivals = self.predict_arrivals(estimates)
@@ -529,12 +538,20 @@ class Planner:
 
     def _reachable(self, arm: ArmPlanner, t: float, plan: HitPlan, *, keep: bool) -> bool:
         """Whether the racket can get from its reference now to ``plan`` within the racket
-        speed and acceleration a move may need (``racket_*_limit``). The ball it is already
-        after keeps it while it needs no more than ``keep_margin`` times that."""
+        speed and acceleration a move may need (``racket_*_limit``) and within its joints'
+        acceleration limits at its current pose. The ball it is already after keeps it while
+        it needs no more than ``keep_margin`` times that."""
         pp = self.params
         speed, accel = arm.approach(t, plan).peaks()
         f = pp.keep_margin if keep else 1.0
-        return speed <= f * pp.racket_speed_limit and accel <= f * pp.racket_acceleration_limit
+        if speed > f * pp.racket_speed_limit:
+            return False
+        if float(np.linalg.norm(accel)) > f * pp.racket_acceleration_limit:
+            return False
+        states = self._states
+        if states is not None:
+            return joint_acceleration_ratio(states[arm.index], accel) <= f
+        return True
 
     def references(self, t: float) -> list[Reference]:
         for a in self.arms:

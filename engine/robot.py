@@ -260,11 +260,13 @@ def load_robot(
     access: FileAccess,
     *,
     check_home: bool = True,
+    torque: bool = False,
 ) -> tuple[list[DartArm], list[HeldDofs], list[str]]:
     """Load the arms' URDFs into ``world`` (sharing skeletons where file and mount agree),
     hold every other joint; returns the arms, the held joints and warnings for the user.
     With ``check_home`` False a home of the wrong length or outside the limits is taken as
-    zeros or clipped (for the home helper, which is there to replace it)."""
+    zeros or clipped (for the home helper, which is there to replace it). The arms' joints get
+    VELOCITY actuators, or FORCE ones with ``torque`` (the world's torque loop drives them)."""
     skeletons: dict[tuple, dart.dynamics.Skeleton] = {}
     result: list[DartArm] = []
     warnings: list[str] = []
@@ -344,8 +346,11 @@ def load_robot(
             for i in range(racket_bn.getNumDependentGenCoords())
         ]
         columns = np.array([dep.index(d) for d in dofs])
+        actuator = (
+            dart.dynamics.ActuatorType.FORCE if torque else dart.dynamics.ActuatorType.VELOCITY
+        )
         for d in dofs:
-            joint_of[d].setActuatorType(dart.dynamics.ActuatorType.VELOCITY)
+            joint_of[d].setActuatorType(actuator)
         dofs_arr = np.array(dofs)
         q_min = np.array([skel.getPositionLowerLimit(d) for d in dofs])
         q_max = np.array([skel.getPositionUpperLimit(d) for d in dofs])

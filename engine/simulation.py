@@ -152,7 +152,7 @@ class Simulation:
         for fr in frames:
             self.observer.on_frame(fr.t_capture, fr.points)
         if frames:
-            self.planner.update(t, self.observer.estimates(t), self.observer.alpha)
+            self.planner.update(t, self.observer.estimates(t), self.observer.alpha, states)
         refs = self.planner.references(t)
         self._refs = refs
         usage = self.metrics.commanded
@@ -167,9 +167,16 @@ class Simulation:
                     f"t={t:.3f} s: {world.arms[i].name} arm QP failed ({info.message}); holding"
                 )
             world.command(i, dq)
-        usage.end_tick()
         t_control = time.perf_counter_ns()
         contacts = world.step()
+        if world.actuation == "torque":
+            measured = self.metrics.measured
+            for i, arm in enumerate(world.arms):
+                usage.effort(i, world.demanded_torque[i], arm.effort_max)
+                dq_now = arm.skeleton.getVelocities()[arm.dofs]
+                measured.motion(i, dq_now, arm.dq_max, arm.ddq_max, arm.dddq_max)
+            measured.end_tick()
+        usage.end_tick()
         t = world.time
         self.metrics.racket_contacts(
             t,
@@ -292,6 +299,7 @@ class Simulation:
                     nu2=info.nu2_norm if info else 0.0,
                     qp_us=info.qp_seconds * 1e6 if info else 0.0,
                     position_error=info.position_error if info else 0.0,
+                    limit_ratios=dict(self.metrics.commanded.latest.get(i, {})),
                 )
             )
         m = self.metrics
@@ -309,6 +317,9 @@ class Simulation:
             consecutive=m.consecutive,
             max_consecutive=m.max_consecutive,
             qp_failures=m.qp_failures,
+            limit_overs={k: v for k, v in m.commanded.over.items() if m.commanded.seen[k]},
+            limit_fallbacks=m.limit_fallbacks,
+            ticks=m.ticks,
             last_impact_error_mm=m.last_impact_error_mm,
             warning=self.warning,
             pattern_flight_time=self.planner.pattern.flight_time,

@@ -82,6 +82,9 @@ class ArmView:
     nu2: float
     qp_us: float
     position_error: float
+    limit_ratios: dict[str, float]
+    """this tick's largest ratio of a joint's commanded velocity, acceleration, jerk (and
+    torque, torque-driven) to its limit"""
 
 
 @dataclass(frozen=True)
@@ -102,6 +105,11 @@ class Snapshot:
     consecutive: int
     max_consecutive: int
     qp_failures: int
+    limit_overs: dict[str, int]
+    """control ticks so far in which some joint was over its limit, per kind"""
+    limit_fallbacks: int
+    """control ticks in which some joint had to brake because not every limit could be met"""
+    ticks: int
     last_impact_error_mm: float | None
     warning: str
     pattern_flight_time: float

@@ -74,16 +74,16 @@ class Quintic:
         a = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
         return State(p, v, a)
 
-    def peaks(self) -> tuple[float, float]:
-        """Largest ‖velocity‖ and ‖acceleration‖ over the segment (sampled finely)."""
+    def peaks(self) -> tuple[float, np.ndarray]:
+        """Largest ‖velocity‖ over the segment, and the acceleration of largest norm (sampled
+        finely)."""
         tau = _SAMPLES * self.duration
         powers = tau[:, None] ** np.arange(5)  # (samples, 5): 1, τ, …, τ⁴
         c = self.coeffs
         vel = (powers * np.arange(1.0, 6.0)) @ c[1:]
         acc = (powers[:, :4] * np.array([2.0, 6.0, 12.0, 20.0])) @ c[2:]
-        return float(np.max(np.linalg.norm(vel, axis=1))), float(
-            np.max(np.linalg.norm(acc, axis=1))
-        )
+        norms = np.linalg.norm(acc, axis=1)
+        return float(np.max(np.linalg.norm(vel, axis=1))), acc[int(np.argmax(norms))]
 
 
 def rest_to_rest_time(distance: float, v_max: float, a_max: float) -> float:

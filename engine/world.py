@@ -72,7 +72,11 @@ class World:
         self.world.setCollisionDetector(_DETECTORS[wp.collision_detector]())
         self.access = access or FileAccess()
         arms, held, warnings = load_robot(
-            self.world, params.robot, self.access, check_home=check_home
+            self.world,
+            params.robot,
+            self.access,
+            check_home=check_home,
+            torque=wp.actuation == "torque",
         )
         self.arms: list[DartArm] = arms
         self._held = held
@@ -86,6 +90,12 @@ class World:
         self._skel_of_arm = [
             next(i for i, s in enumerate(self.skeletons) if s is arm.skeleton) for arm in self.arms
         ]
+        self.actuation = wp.actuation
+        """'velocity': DART's velocity actuators follow the commands exactly; 'torque': the
+        joints are driven by torques from a joint-level loop (see :meth:`_torques`)"""
+        self._last_command = [np.zeros(len(arm.dofs)) for arm in self.arms]
+        self.demanded_torque = [np.zeros(len(arm.dofs)) for arm in self.arms]
+        """per arm, the torque the loop asked for in the last step, before clipping [N·m]"""
         for skel in self.skeletons:
             for j in range(skel.getNumBodyNodes()):
                 for sn in skel.getBodyNode(j).getShapeNodes():
@@ -140,6 +150,7 @@ class World:
         area = math.pi * wp.ball_radius_m**2
         self._drag_k = 0.5 * wp.air_density * wp.drag_coefficient * area
         self.drop_height = wp.drop_height_m
+        self._velocity_gain = wp.velocity_gain
         self._box = (tuple(wp.workspace_min), tuple(wp.workspace_max))
 
     def reset(self) -> None:
@@ -149,6 +160,8 @@ class World:
         for arm in self.arms:
             arm.set_positions(arm.home)
         for c in self._commands:
+            c[:] = 0.0
+        for c in self._last_command:
             c[:] = 0.0
         for i in range(MAX_BALLS):
             self.park_ball(i)
@@ -190,13 +203,37 @@ class World:
         return self.world.getTime()
 
     def command(self, arm: int, dq: np.ndarray) -> None:
-        """Joint velocity command [rad/s] for one arm (its VELOCITY actuators track it)."""
+        """Joint velocity command [rad/s] for one arm: its velocity actuators track it, or,
+        torque-driven, its joint torque loop does."""
         self._commands[self._skel_of_arm[arm]][self.arms[arm].dofs] = dq
+
+    def _torques(self, k: int, skel: dart.dynamics.Skeleton) -> np.ndarray:
+        """The joint torque loop of a torque-driven arm, as a robot's own controller has it:
+        computed torque from DART's mass matrix M, Coriolis and gravity terms h, for the
+        commanded acceleration plus a velocity gain, τ = M (u̇ + K (u − θ̇)) + h, clipped to
+        each joint's effort limit. u̇ is the change of the command over the step."""
+        u = self._commands[k]
+        qdd = np.zeros(skel.getNumDofs())
+        dq = skel.getVelocities()
+        arms = [(i, a) for i, a in enumerate(self.arms) if self._skel_of_arm[i] == k]
+        for i, arm in arms:
+            ui = u[arm.dofs]
+            qdd[arm.dofs] = (ui - self._last_command[i]) / self.dt + self._velocity_gain * (
+                ui - dq[arm.dofs]
+            )
+            self._last_command[i] = ui.copy()
+        tau = skel.getMassMatrix() @ qdd + skel.getCoriolisAndGravityForces()
+        out = np.zeros(skel.getNumDofs())
+        for i, arm in arms:
+            demand = tau[arm.dofs]
+            self.demanded_torque[i] = demand
+            out[arm.dofs] = np.clip(demand, -arm.effort_max, arm.effort_max)
+        return out
 
     def step(self) -> list[Contact]:
         """Advance one time step; returns the balls' contacts during it."""
-        for skel, cmd in zip(self.skeletons, self._commands, strict=True):
-            skel.setCommands(cmd)
+        for k, (skel, cmd) in enumerate(zip(self.skeletons, self._commands, strict=True)):
+            skel.setCommands(self._torques(k, skel) if self.actuation == "torque" else cmd)
         if self._drag_k > 0.0:
             for i in np.flatnonzero(self.active):
                 v = self.ball_velocity(i)

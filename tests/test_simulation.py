@@ -8,13 +8,13 @@ from engine import presets
 from engine.flight import G
 from engine.metrics import Metrics
 from engine.params import MetricsParams, Params, with_value
-from engine.pattern import Pattern, lane_order
+from engine.pattern import Pattern
 from engine.planner import HitPlan
 from engine.simulation import Simulation
 from engine.world import MAX_BALLS
 
 
-def test_the_launcher_drops_each_ball_onto_its_lane_at_the_patterns_times():
+def test_the_launcher_drops_each_ball_over_the_waiting_racket_at_the_patterns_times():
     params = presets.load("three_ball_cascade")
     sim = Simulation(params, seed=1)
     launcher = sim.launcher
@@ -28,9 +28,8 @@ def test_the_launcher_drops_each_ball_onto_its_lane_at_the_patterns_times():
         side = 0 if tau < F - 1e-9 else 1
         assert launch.side == side
         assert launch.t_arrival == pytest.approx(t_first + (tau if side == 0 else tau - F))
-        lane = lane_order(pattern.lanes)[launch.ball]
-        above = pattern.points[side][lane] + [0, 0, params.balls.launch_height_m]
-        np.testing.assert_allclose(launch.position, above)
+        waiting = pattern.rest_point(side)[0]  # where the racket waits: no move for it
+        np.testing.assert_allclose(launch.position, waiting + [0, 0, params.balls.launch_height_m])
     sim.run(t_first + F)
     assert sim.launcher.launches == 3 and not sim.launcher.pending
     assert sim.world.active[:3].all() and not sim.world.active[3:].any()

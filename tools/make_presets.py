@@ -91,13 +91,14 @@ ROBOT_PRESETS: dict[str, dict] = {
 PRESETS: dict[str, dict] = {
     "one_ball": {"balls.count": 1},
     "two_balls": {"balls.count": 2},
-    # three balls under the Panda's limits need 0.6 s between one racket's hits (2F/N with
-    # F = 0.9 s): 0.06 s of swing and up to two lane spacings (0.2 m) of quintic move at
-    # 4 m/s² (see the README's "Juggling that a real arm can do")
+    # three balls under the Panda's limits: 2F/N = 0.667 s between one racket's hits with
+    # F = 1.0 s, for 0.06 s of swing and up to two lane spacings (0.2 m) of quintic move at
+    # 4 m/s² with time to spare (see the README's "Juggling that a real arm can do"); the
+    # launch height is the pattern's apex rise g F²/8
     "three_ball_cascade": {
         "balls.count": 3,
-        "planner.flight_time_s": 0.9,
-        "balls.launch_height_m": 0.993,
+        "planner.flight_time_s": 1.0,
+        "balls.launch_height_m": 1.226,
     },
     "five_balls": {
         "balls.count": 5,

@@ -1,10 +1,13 @@
 """Write the project's robot descriptions into static/.
 
 The arm follows the published Franka Emika Panda kinematics (franka_description): joint
-origins, axes, position limits and velocity limits (2.175 rad/s for joints 1-4, 2.61 rad/s
-for joints 5-7). The geometry is simplified to cylinders and boxes (FCL in the dartpy wheel
-cannot collide capsules). Masses are the published link masses, inertias those of the
-simplified shapes.
+origins, axes, position limits, velocity limits (2.175 rad/s for joints 1-4, 2.61 rad/s
+for joints 5-7) and torque limits (87 N·m, 12 N·m). The geometry is simplified to cylinders
+and boxes (FCL in the dartpy wheel cannot collide capsules). Masses, centres of mass and
+inertia tensors are the published ones of franka_description (franka_ros), which come from
+the identification of C. Gaz, M. Cognetti, A. Oliva, P. Robuffo Giordano and A. De Luca,
+"Dynamic Identification of the Franka Emika Panda Robot With Retrieval of Feasible
+Parameters Using Penalty-Based Optimization", IEEE RA-L 4(4), 2019.
 
 Run `python tools/make_urdf.py` after changing this file; the URDFs are committed.
 """
@@ -26,7 +29,50 @@ JOINTS = [
     ("joint6", (0, 0, 0), (HALF_PI, 0, 0), -0.0175, 3.7525, 2.61, 12),
     ("joint7", (0.088, 0, 0), (HALF_PI, 0, 0), -2.8973, 2.8973, 2.61, 12),
 ]
-MASSES = [0.63, 4.97, 0.646, 3.228, 3.587, 1.225, 1.666, 0.735]
+# per link 0-7: mass [kg], centre of mass [m] and inertia about it (ixx, ixy, ixz, iyy, iyz,
+# izz) [kg m²], in the link's frame (franka_description's values, see the docstring)
+INERTIALS = [
+    (
+        0.629769,
+        (-0.041018, -0.00014, 0.049974),
+        (0.00315, 8.2904e-07, 0.00015, 0.00388, 8.2299e-06, 0.004285),
+    ),
+    (
+        4.970684,
+        (0.003875, 0.002081, -0.175),
+        (0.70337, -0.000139, 0.006772, 0.70661, 0.019169, 0.009117),
+    ),
+    (
+        0.646926,
+        (-0.003141, -0.02872, 0.003495),
+        (0.007962, -0.003925, 0.010254, 0.02811, 0.000704, 0.025995),
+    ),
+    (
+        3.228604,
+        (0.027518, 0.039252, -0.066502),
+        (0.037242, -0.004761, -0.011396, 0.036155, -0.012805, 0.01083),
+    ),
+    (
+        3.587895,
+        (-0.05317, 0.104419, 0.027454),
+        (0.025853, 0.007796, -0.001332, 0.019552, 0.008641, 0.028323),
+    ),
+    (
+        1.225946,
+        (-0.011953, 0.041065, -0.038437),
+        (0.035549, -0.002117, -0.004037, 0.029474, 0.000229, 0.008627),
+    ),
+    (
+        1.666555,
+        (0.060149, -0.014117, -0.010517),
+        (0.001964, 0.000109, -0.001158, 0.004354, 0.000341, 0.005433),
+    ),
+    (
+        0.735522,
+        (0.010517, -0.004252, 0.061597),
+        (0.012516, -0.000428, -0.001196, 0.010027, -0.000741, 0.004815),
+    ),
+]
 # Simplified geometry per link: (kind, size, origin xyz, origin rpy). A cylinder's size is
 # (radius, length) along its local z.
 SHAPES = [
@@ -52,25 +98,13 @@ def _geometry(kind: str, size: tuple[float, ...]) -> str:
     return f'<box size="{_v(size)}"/>'
 
 
-def _inertia(kind: str, size: tuple[float, ...], m: float) -> str:
-    if kind == "cylinder":
-        r, h = size
-        ixx = m * (3 * r * r + h * h) / 12
-        izz = m * r * r / 2
-        return f'<inertia ixx="{ixx:.6g}" iyy="{ixx:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/>'
-    x, y, z = size
-    return (
-        f'<inertia ixx="{m * (y * y + z * z) / 12:.6g}" iyy="{m * (x * x + z * z) / 12:.6g}" '
-        f'izz="{m * (x * x + y * y) / 12:.6g}" ixy="0" ixz="0" iyz="0"/>'
-    )
-
-
-def link(name: str, shapes, mass: float, color: str) -> str:
-    kind, size, xyz, rpy = shapes[0]
+def link(name: str, shapes, inertial: tuple, color: str) -> str:
+    mass, com, (ixx, ixy, ixz, iyy, iyz, izz) = inertial
     out = [f'  <link name="{name}">']
     out.append(
-        f'    <inertial><origin xyz="{_v(xyz)}" rpy="{_v(rpy)}"/><mass value="{mass}"/>'
-        f"{_inertia(kind, size, mass)}</inertial>"
+        f'    <inertial><origin xyz="{_v(com)}" rpy="0 0 0"/><mass value="{mass}"/>'
+        f'<inertia ixx="{ixx:.6g}" ixy="{ixy:.6g}" ixz="{ixz:.6g}" iyy="{iyy:.6g}" '
+        f'iyz="{iyz:.6g}" izz="{izz:.6g}"/></inertial>'
     )
     for kind, size, xyz, rpy in shapes:
         g = _geometry(kind, size)
@@ -85,7 +119,7 @@ def arm(prefix: str) -> list[str]:
     parts = []
     for i in range(8):
         color = "white" if i % 2 == 0 else "grey"
-        parts.append(link(f"{prefix}link{i}", SHAPES[i], MASSES[i], color))
+        parts.append(link(f"{prefix}link{i}", SHAPES[i], INERTIALS[i], color))
     for i, (name, xyz, rpy, lo, hi, vel, eff) in enumerate(JOINTS):
         parts.append(
             f'  <joint name="{prefix}{name}" type="revolute">\n'
