@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -107,14 +108,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from webapp.app import serve
 
     params = _tree(args)
-    return serve(
+    code = serve(
         params,
         host=args.host,
         port=args.port,
         seed=args.seed,
         preset=args.preset,
         access=_access(args),
+        require_token=args.token,
     )
+    # serve() has stopped the engine, the dashboard and the server; what is left is the
+    # interpreter's own teardown of DART, numba and viser, which takes up to a second.
+    # Nothing of ours needs it, and a stopped service should be gone at once.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def cmd_presets(args: argparse.Namespace) -> int:
@@ -213,6 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--seed", type=int, default=0)
     serve.add_argument("--set", action="append", metavar="dotted.key=value")
     serve.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
+    serve.add_argument(
+        "--token",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="ask browsers for a token (printed in the URL to open); by default only when "
+        "serving on a non-loopback address",
+    )
     serve.set_defaults(func=cmd_serve)
 
     pre = sub.add_parser("presets", help="list, show or validate presets")

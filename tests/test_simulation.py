@@ -29,7 +29,8 @@ def test_the_launcher_drops_each_ball_over_the_waiting_racket_at_the_patterns_ti
         assert launch.side == side
         assert launch.t_arrival == pytest.approx(t_first + (tau if side == 0 else tau - F))
         waiting = pattern.rest_point(side)[0]  # where the racket waits: no move for it
-        np.testing.assert_allclose(launch.position, waiting + [0, 0, params.balls.launch_height_m])
+        above = waiting + np.array([0.0, 0.0, params.balls.launch_height_m])
+        np.testing.assert_allclose(launch.position, above)
     sim.run(t_first + F)
     assert sim.launcher.launches == 3 and not sim.launcher.pending
     assert sim.world.active[:3].all() and not sim.world.active[3:].any()

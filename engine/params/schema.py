@@ -340,7 +340,7 @@ class BallParams:
         "apex rise g·F²/8 gives its first hit the pattern's racket speed",
         unit="m",
         lo=0.05,
-        hi=2.0,
+        hi=4.0,
     )
     first_arrival_s: float = param(
         0.6, "time of the first ball's first impact after a reset", unit="s", lo=0.35, hi=5.0
