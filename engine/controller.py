@@ -14,8 +14,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fastqp import N_EQ, FastQP
 from .kinematics import ArmState, Reference
-from .limits import BladeHeight, CommandHistory, JointLimits, Limit, Separation, command_bounds
+from .limits import (
+    BladeHeight,
+    Bounds,
+    CommandHistory,
+    JointLimits,
+    Limit,
+    Separation,
+    command_bounds,
+)
 from .params import ControllerParams
 from .qp import QPBuilder
 from .solver import QPSolver
@@ -59,6 +68,8 @@ class ArmController:
         self.tasks: list[Task] = [self.position, self.normal]
         self.limits: list[Limit] = [JointLimits(n), Separation(blade_radius), BladeHeight()]
         self.builder = QPBuilder()
+        self.fast = FastQP(n)
+        self.blade_radius = blade_radius
         self.solver: QPSolver | None = None
         self.configure(params)
 
@@ -76,6 +87,8 @@ class ArmController:
         self, state: ArmState, ref: Reference, other: ArmState | None
     ) -> tuple[np.ndarray, ControlInfo]:
         """Joint velocities [rad/s] for this tick."""
+        if self.params.solver == "daqp":
+            return self._step_compiled(state, ref, other)
         for task in self.tasks:
             task.set_target(ref)
         bounds, fallback = command_bounds(state, self.history, self.params)
@@ -99,6 +112,45 @@ class ArmController:
         else:
             dq = np.clip(x[lay.dq], bounds.lower, bounds.upper)
             nu1, nu2 = x[lay.nu1], x[lay.nu2]
+            info = ControlInfo(
+                True,
+                seconds,
+                "",
+                float(np.sqrt(nu1 @ nu1)),
+                float(np.sqrt(nu2 @ nu2)),
+                m,
+                err,
+                fallbacks,
+            )
+        self.history = CommandHistory(dq, (dq - self.history.u) / self.dt, self.dt)
+        return dq, info
+
+    def _step_compiled(
+        self, state: ArmState, ref: Reference, other: ArmState | None
+    ) -> tuple[np.ndarray, ControlInfo]:
+        """The same step through the compiled kernel (engine.fastqp) and DAQP's own form."""
+        n = self.n
+        (H, f, C, upper, lower, sense), m = self.fast.build(
+            state, ref, other, self.params, self.history, self.blade_radius
+        )
+        N = f.size
+        bounds = Bounds(lower[:n], upper[:n])
+        fallbacks = int(self.fast.fallback.sum())
+        e = state.p_racket - ref.p
+        err = float(np.sqrt(e @ e))
+        if not math.isfinite(float(upper[N:].sum() + f.sum())):
+            res_found, seconds, message, x = False, 0.0, "QP has non-finite data", None
+        else:
+            res = self.solver.solve_daqp_form(H, f, C, upper, lower, sense)
+            res_found, seconds, message, x = res.found, res.seconds, res.message, res.x
+        if not res_found or x is None:
+            self.failures += 1
+            self.last_failure = message
+            dq = self._brake(state, bounds)
+            info = ControlInfo(False, seconds, message, 0.0, 0.0, m, err, fallbacks)
+        else:
+            dq = np.clip(x[:n], bounds.lower, bounds.upper)
+            nu1, nu2 = x[n : n + N_EQ], x[n + N_EQ :]
             info = ControlInfo(
                 True,
                 seconds,

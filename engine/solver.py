@@ -74,6 +74,31 @@ class QPSolver:
         self._x = x
         return QPResult(x, True, dt)
 
+    def solve_daqp_form(
+        self,
+        H: np.ndarray,
+        f: np.ndarray,
+        C: np.ndarray,
+        upper: np.ndarray,
+        lower: np.ndarray,
+        sense: np.ndarray,
+    ) -> QPResult:
+        """Solve a problem already in DAQP's form (engine.fastqp fills it), warm-started."""
+        import daqp
+
+        t0 = time.perf_counter()
+        start = self._x if self._x is not None and self._x.size == f.size else None
+        try:
+            x, _obj, exitflag, _info = daqp.solve(H, f, C, upper, lower, sense, primal_start=start)
+        except Exception as e:  # a solver's own error is a failed solve, not a crash
+            return QPResult(None, False, time.perf_counter() - t0, f"{type(e).__name__}: {e}")
+        dt = time.perf_counter() - t0
+        if exitflag <= 0 or not np.all(np.isfinite(x)):
+            self._x = None
+            return QPResult(None, False, dt, f"daqp found no solution (exit flag {exitflag})")
+        self._x = x
+        return QPResult(x, True, dt)
+
     def _solve_daqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
         import daqp
 
