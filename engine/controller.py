@@ -149,7 +149,7 @@ class ArmController:
             dq = self._brake(state, bounds)
             info = ControlInfo(False, seconds, message, 0.0, 0.0, m, err, fallbacks)
         else:
-            dq = np.clip(x[:n], bounds.lower, bounds.upper)
+            dq = np.minimum(np.maximum(x[:n], bounds.lower), bounds.upper)
             nu1, nu2 = x[n : n + N_EQ], x[n + N_EQ :]
             info = ControlInfo(
                 True,

@@ -13,6 +13,7 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .params import MetricsParams
@@ -51,6 +52,22 @@ def _round(x: float | None, digits: int) -> float | None:
     return round(x, digits) if x is not None else None
 
 
+@numba.njit(cache=True)
+def _motion_ratios(v, last_v, last_a, dt, v_max, a_max, j_max, a_out):
+    """Largest |v|/v_max, |a|/a_max, |j|/j_max over the joints, with a = Δv/dt, j = Δa/dt
+    (the acceleration is written to ``a_out``; compiled: it runs every tick)."""
+    rv = 0.0
+    ra = 0.0
+    rj = 0.0
+    for i in range(v.size):
+        a = (v[i] - last_v[i]) / dt
+        a_out[i] = a
+        rv = max(rv, abs(v[i]) / v_max[i])
+        ra = max(ra, abs(a) / a_max[i])
+        rj = max(rj, abs((a - last_a[i]) / dt) / j_max[i])
+    return rv, ra, rj
+
+
 class LimitUsage:
     """How close a sequence of joint velocities came to the arm's limits: for velocity,
     acceleration, jerk (and torque, when measured), the fraction of control ticks in which
@@ -72,7 +89,9 @@ class LimitUsage:
         self._arm = 0
 
     def _ratio(self, kind: str, values: np.ndarray, limit: np.ndarray) -> None:
-        r = float(np.max(np.abs(values) / limit))
+        self._record(kind, float(np.max(np.abs(values) / limit)))
+
+    def _record(self, kind: str, r: float) -> None:
         self.latest.setdefault(self._arm, {})[kind] = r
         self.seen[kind] = True
         if r > self.peak[kind]:
@@ -84,10 +103,11 @@ class LimitUsage:
         """Joint velocities of ``arm`` this tick (the first after a reset starts at rest)."""
         self._arm = arm
         last_v, last_a = self._last.get(arm, (np.zeros_like(v), np.zeros_like(v)))
-        a = (v - last_v) / self.dt
-        self._ratio("velocity", v, v_max)
-        self._ratio("acceleration", a, a_max)
-        self._ratio("jerk", (a - last_a) / self.dt, j_max)
+        a = np.empty_like(v)
+        rv, ra, rj = _motion_ratios(v, last_v, last_a, self.dt, v_max, a_max, j_max, a)
+        self._record("velocity", rv)
+        self._record("acceleration", ra)
+        self._record("jerk", rj)
         self._last[arm] = (v.copy(), a)
 
     def effort(self, arm: int, tau: np.ndarray, tau_max) -> None:

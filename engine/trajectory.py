@@ -11,9 +11,45 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 _SAMPLES = np.linspace(0.0, 1.0, 33)
+
+
+@numba.njit(cache=True)
+def _coefficients(T, p0, v0, a0, p1, v1, a1):
+    """c_0 … c_5 of the quintic from (p0, v0, a0) to (p1, v1, a1) over T (compiled: it runs
+    at every re-plan)."""
+    c = np.empty((6, p0.size))
+    for i in range(p0.size):
+        c0, c1, c2 = p0[i], v0[i], a0[i] / 2.0
+        d = p1[i] - (c0 + c1 * T + c2 * T**2)
+        e = v1[i] - (c1 + 2 * c2 * T)
+        f = a1[i] - 2 * c2
+        c[0, i], c[1, i], c[2, i] = c0, c1, c2
+        c[3, i] = (10 * d - 4 * e * T + 0.5 * f * T**2) / T**3
+        c[4, i] = (-15 * d + 7 * e * T - f * T**2) / T**4
+        c[5, i] = (6 * d - 3 * e * T + 0.5 * f * T**2) / T**5
+    return c
+
+
+@numba.njit(cache=True)
+def _evaluate(c, tau):
+    """Position, velocity and acceleration at τ (Horner; compiled: it runs every tick)."""
+    d = c.shape[1]
+    p = np.empty(d)
+    v = np.empty(d)
+    a = np.empty(d)
+    for i in range(d):
+        p[i] = c[0, i] + tau * (
+            c[1, i] + tau * (c[2, i] + tau * (c[3, i] + tau * (c[4, i] + tau * c[5, i])))
+        )
+        v[i] = c[1, i] + tau * (
+            2 * c[2, i] + tau * (3 * c[3, i] + tau * (4 * c[4, i] + tau * 5 * c[5, i]))
+        )
+        a[i] = 2 * c[2, i] + tau * (6 * c[3, i] + tau * (12 * c[4, i] + tau * 20 * c[5, i]))
+    return p, v, a
 
 
 @dataclass(frozen=True)
@@ -45,16 +81,8 @@ class Quintic:
     @classmethod
     def between(cls, t0: float, t1: float, start: State, end: State) -> Quintic:
         T = max(t1 - t0, 1e-6)
-        p0, v0, a0, p1, v1, a1 = start.p, start.v, start.a, end.p, end.v, end.a
-        c0, c1, c2 = p0, v0, a0 / 2.0
-        # the remaining three from p, v, a at τ = T
-        d = p1 - (c0 + c1 * T + c2 * T**2)
-        e = v1 - (c1 + 2 * c2 * T)
-        f = a1 - 2 * c2
-        c3 = (10 * d - 4 * e * T + 0.5 * f * T**2) / T**3
-        c4 = (-15 * d + 7 * e * T - f * T**2) / T**4
-        c5 = (6 * d - 3 * e * T + 0.5 * f * T**2) / T**5
-        return cls(t0, t0 + T, np.array([c0, c1, c2, c3, c4, c5]), start, end)
+        c = _coefficients(T, start.p, start.v, start.a, end.p, end.v, end.a)
+        return cls(t0, t0 + T, c, start, end)
 
     @property
     def duration(self) -> float:
@@ -67,12 +95,7 @@ class Quintic:
             e = self.end
             dt = t - self.t1
             return State(e.p + e.v * dt, e.v, np.zeros_like(e.a))
-        tau = t - self.t0
-        c = self.coeffs
-        p = c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4] + tau * c[5]))))
-        v = c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4] + tau * 5 * c[5])))
-        a = 2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5]))
-        return State(p, v, a)
+        return State(*_evaluate(self.coeffs, t - self.t0))
 
     def peaks(self) -> tuple[float, np.ndarray]:
         """Largest ‖velocity‖ over the segment, and the acceleration of largest norm (sampled
