@@ -94,6 +94,8 @@ class World:
         """'velocity': DART's velocity actuators follow the commands exactly; 'torque': the
         joints are driven by torques from a joint-level loop (see :meth:`_torques`)"""
         self._last_command = [np.zeros(len(arm.dofs)) for arm in self.arms]
+        self._integrated: list[np.ndarray | None] = [None for _ in self.arms]
+        """per arm, the commanded positions (the velocity commands integrated)"""
         self.demanded_torque = [np.zeros(len(arm.dofs)) for arm in self.arms]
         """per arm, the torque the loop asked for in the last step, before clipping [N·m]"""
         for skel in self.skeletons:
@@ -151,6 +153,7 @@ class World:
         self._drag_k = 0.5 * wp.air_density * wp.drag_coefficient * area
         self.drop_height = wp.drop_height_m
         self._velocity_gain = wp.velocity_gain
+        self._position_gain = wp.position_gain
         self._box = (tuple(wp.workspace_min), tuple(wp.workspace_max))
 
     def reset(self) -> None:
@@ -163,6 +166,7 @@ class World:
             c[:] = 0.0
         for c in self._last_command:
             c[:] = 0.0
+        self._integrated = [None for _ in self.arms]
         for i in range(MAX_BALLS):
             self.park_ball(i)
 
@@ -209,18 +213,26 @@ class World:
 
     def _torques(self, k: int, skel: dart.dynamics.Skeleton) -> np.ndarray:
         """The joint torque loop of a torque-driven arm, as a robot's own controller has it:
-        computed torque from DART's mass matrix M, Coriolis and gravity terms h, for the
-        commanded acceleration plus a velocity gain, τ = M (u̇ + K (u − θ̇)) + h, clipped to
-        each joint's effort limit. u̇ is the change of the command over the step."""
+        computed torque from DART's mass matrix M, Coriolis and gravity terms h for the
+        commanded motion, τ = M (u̇ + K_v (u − θ̇) + K_p (θ_u − θ)) + h, clipped to each
+        joint's effort limit. u̇ is the change of the command over the step and θ_u the
+        commanded velocity integrated from the joints' positions at the last reset."""
         u = self._commands[k]
         qdd = np.zeros(skel.getNumDofs())
+        q = skel.getPositions()
         dq = skel.getVelocities()
         arms = [(i, a) for i, a in enumerate(self.arms) if self._skel_of_arm[i] == k]
         for i, arm in arms:
             ui = u[arm.dofs]
-            qdd[arm.dofs] = (ui - self._last_command[i]) / self.dt + self._velocity_gain * (
-                ui - dq[arm.dofs]
+            wanted = self._integrated[i]
+            if wanted is None:
+                wanted = q[arm.dofs].copy()
+            qdd[arm.dofs] = (
+                (ui - self._last_command[i]) / self.dt
+                + self._velocity_gain * (ui - dq[arm.dofs])
+                + self._position_gain * (wanted - q[arm.dofs])
             )
+            self._integrated[i] = wanted + ui * self.dt
             self._last_command[i] = ui.copy()
         tau = skel.getMassMatrix() @ qdd + skel.getCoriolisAndGravityForces()
         out = np.zeros(skel.getNumDofs())

@@ -288,16 +288,25 @@ class WorldParams:
         "velocity",
         "how the arms follow the joint velocity commands: 'velocity' (DART's velocity actuators "
         "follow exactly) or 'torque' (a joint torque loop: computed torque from DART's mass "
-        "matrix, Coriolis and gravity terms plus a velocity gain, clipped to the effort limits)",
+        "matrix, Coriolis and gravity terms plus velocity and position gains, clipped to the "
+        "effort limits)",
         choices=("velocity", "torque"),
         reset=True,
     )
     velocity_gain: float = param(
         200.0,
-        "velocity gain of the torque loop (world.actuation = 'torque')",
+        "velocity gain K_v of the torque loop (world.actuation = 'torque')",
         unit="1/s",
         lo=1.0,
         hi=2000.0,
+    )
+    position_gain: float = param(
+        10000.0,
+        "position gain K_p of the torque loop, on the integrated velocity commands "
+        "(K_v²/4: critically damped)",
+        unit="1/s²",
+        lo=0.0,
+        hi=1e6,
     )
     drop_height_m: float = param(
         0.1,
