@@ -95,8 +95,3 @@ class Pattern:
         """Racket ``arm``'s middle nominal point and its unit direction."""
         k = len(self.points[arm]) // 2
         return self.points[arm][k], self.normals[arm][k]
-
-
-def pattern_flight_time(params: PlannerParams) -> float:
-    """Flight time F between the two middle nominal points (for Shannon's prediction)."""
-    return Pattern.from_params(params).flight_time

@@ -108,24 +108,6 @@ def normal_error(n: np.ndarray, n_des: np.ndarray) -> np.ndarray:
     return cross(n, n_des) / np.sqrt(2.0 * (1.0 + c))
 
 
-def slerp_normal(a: np.ndarray, b: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """Rotate unit vector ``a`` towards ``b`` by fraction ``s`` (about their common normal).
-
-    Returns (the rotated vector, the unit rotation axis, the full angle [rad]).
-    """
-    c = float(np.clip(a @ b, -1.0, 1.0))
-    angle = math.acos(c)
-    axis = cross(a, b)
-    norm = math.sqrt(float(axis @ axis))
-    if norm < 1e-9 or angle < 1e-9:
-        return (b.copy() if s >= 1.0 else a.copy()), np.zeros(3), 0.0
-    axis /= norm
-    th = angle * s
-    # Rodrigues with axis ⊥ a: a cos θ + (axis × a) sin θ
-    rotated = a * math.cos(th) + cross(axis, a) * math.sin(th)
-    return rotated, axis, angle
-
-
 def rotate_towards(n: np.ndarray, nominal: np.ndarray, max_angle: float) -> tuple[np.ndarray, bool]:
     """Rotate unit ``n`` towards ``nominal`` until it is within ``max_angle`` [rad] of it.
 

@@ -26,7 +26,9 @@ def test_a_bad_duration_is_refused(value):
 def test_a_set_value_takes_effect():
     base = ["run", "--preset", "one_ball", "--duration", "3", "--seed", "1", "--json", "--quiet"]
     default = json.loads(juggle(*base).stdout)
-    slow = json.loads(juggle(*base, "--set", "planner.flight_time_s=0.8").stdout)
+    # the first ball dropped from g F²/8 above the racket, so it arrives as fast as a thrown one
+    slow = juggle(*base, "--set", "planner.flight_time_s=0.8", "--set", "balls.launch_height_m=0.785")
+    slow = json.loads(slow.stdout)
     # the planner used the value, and the balls really flew that long
     assert default["flight_time_s"]["planned"] == 0.6
     assert slow["flight_time_s"]["planned"] == 0.8

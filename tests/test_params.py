@@ -61,7 +61,13 @@ def test_set_reaches_every_leaf():
                 continue  # free text (file and link names) is checked when the world loads
         else:  # a vector
             new = [min(max(x + 0.01, meta.lo), meta.hi) for x in value]
-        changed = with_value(tree, leaf.key, new)
+        try:
+            changed = with_value(tree, leaf.key, new)
+        except ParamError:
+            # a cross-field check (a racket limit above the robot's, say): the other way
+            if isinstance(value, float):
+                new = (value + meta.lo) / 2
+            changed = with_value(tree, leaf.key, new)
         got = changed
         for part in leaf.key.split("."):
             got = got[int(part)] if part.isdigit() else getattr(got, part)

@@ -103,7 +103,8 @@ def test_throw_timing_leaves_room_at_the_other_racket():
     t_hit = 0.3
     busy = t_hit + pp.flight_time_s + 0.02  # would arrive 20 ms after the thrown ball
     a = incoming(0, 0.0, t_hit, pp.left[1].position)
-    b = incoming(1, 0.0, busy, pp.right[1].position, (0.0, -0.8))
+    # from the far side of the right racket, so its path keeps clear of this throw's
+    b = incoming(1, 0.0, busy, pp.right[1].position, (0.0, 0.8))
     planner.update(0.0, [a, b], pp.alpha)
     plan = planner.arms[0].plan
     need = move_time(pp, np.array(pp.right[1].position), np.array(pp.right[1].position))
@@ -116,10 +117,11 @@ def test_no_racket_is_given_two_hits_closer_than_it_can_move_between():
     sim = Simulation(params, seed=7)
     sim.run(25.0)
     pp = params.planner
-    assert sim.metrics.hits > 100
+    # three balls at F = 1 s: about three hits a second once all are up
+    assert sim.metrics.hits > 60
     for arm in sim.planner.arms:
         plans = arm.history
-        assert len(plans) > 50
+        assert len(plans) > 25
         for p1, p2 in itertools.pairwise(plans):
             need = move_time(pp, p1.ball_hit, p2.ball_hit, limit=True)
             assert p2.t_hit - p1.t_hit >= need - 1e-9

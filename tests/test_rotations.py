@@ -11,7 +11,6 @@ from engine.rotations import (
     quat_z_to,
     rotate_towards,
     rpy_matrix,
-    slerp_normal,
 )
 
 
@@ -64,15 +63,12 @@ def test_rpy_is_the_urdf_convention():
     np.testing.assert_allclose(rpy_matrix((r, p, y)), Rz @ Ry @ Rx, atol=1e-12)
 
 
-def test_slerp_turns_by_the_fraction_and_rotate_towards_limits_the_angle():
+def test_rotate_towards_limits_the_angle():
     a = np.array([0.0, 0.0, 1.0])
     b = np.array([1.0, 0.0, 0.0])
-    half, axis, angle = slerp_normal(a, b, 0.5)
-    assert angle == math.pi / 2
-    np.testing.assert_allclose(half, [math.sqrt(0.5), 0, math.sqrt(0.5)], atol=1e-12)
-    np.testing.assert_allclose(axis, [0, 1, 0], atol=1e-12)
     limited, was = rotate_towards(b, a, math.radians(30))
     assert was
     assert math.isclose(math.degrees(math.acos(float(limited @ a))), 30.0, abs_tol=1e-9)
-    same, was = rotate_towards(half, a, math.radians(60))
-    assert not was and same is half
+    inside = np.array([math.sin(0.5), 0.0, math.cos(0.5)])
+    same, was = rotate_towards(inside, a, math.radians(60))
+    assert not was and same is inside

@@ -15,7 +15,8 @@ from engine.tasks import NormalTask, PositionTask
 from engine.world import World
 
 EPS = 1e-6
-CP = ControllerParams()
+CP = ControllerParams(limits="velocity")  # the report's law: −k₁η₁ as it stands
+ROBOT = ControllerParams(limits="robot")
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +69,21 @@ def test_position_task_rows_and_jacobian(world):
         np.testing.assert_allclose(rows.jacobian, s.J[:3])
         np.testing.assert_allclose(rows.target, ref.v - CP.k1 * (s.p_racket - ref.p))
         np.testing.assert_allclose(task.jacobian(s), fd(pairs, task.error), atol=1e-6)
+
+
+def test_under_the_arms_limits_a_large_error_is_closed_by_the_square_root_law(world):
+    s = world.arms[0].read_state()
+    task = PositionTask()
+    a = ROBOT.correction_acceleration
+    near = np.array([0.002, 0.0, 0.0])  # √(2a/‖e‖) > k₁: the report's gain
+    far = np.array([0.3, -0.4, 0.0])  # ‖e‖ = 0.5 m: k = √(2a/0.5)
+    for offset, k in ((near, ROBOT.k1), (far, np.sqrt(2 * a / 0.5))):
+        assert (k < ROBOT.k1) == (offset is far)
+        ref = Reference(s.p_racket - offset, np.zeros(3), s.normal, np.zeros(3))
+        task.set_target(ref)
+        np.testing.assert_allclose(task.rows(s, ROBOT).target, -k * offset, atol=1e-12)
+    # the report's law ignores the arm: the full k₁ on the large error
+    np.testing.assert_allclose(task.rows(s, CP).target, -CP.k1 * far, atol=1e-12)
 
 
 def test_normal_task_rows_and_jacobian(world):

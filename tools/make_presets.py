@@ -100,10 +100,12 @@ PRESETS: dict[str, dict] = {
         "planner.flight_time_s": 1.0,
         "balls.launch_height_m": 1.226,
     },
+    # five balls: 2F/N = 0.6 s between one racket's hits needs F = 1.5 s (the apex 2.8 m
+    # above the rackets); moves of up to two lane spacings, 0.17 m
     "five_balls": {
         "balls.count": 5,
-        "planner.flight_time_s": 0.8,
-        "balls.launch_height_m": 0.78,
+        "planner.flight_time_s": 1.5,
+        "balls.launch_height_m": 2.76,
         "planner.left": [
             {"position": [x, 0.25, 0.45], "normal": [0.0, -0.16, 0.987]}
             for x in (0.38, 0.465, 0.55, 0.635, 0.72)
