@@ -239,6 +239,7 @@ class Simulation:
             self.launcher.pending.pop(i, None)
             if self.world.active[i]:
                 self.world.park_ball(i)
+                self.metrics.drop(t, i)  # a drop like any other: counted, the run ends
             if i < self.launcher.count:
                 self._relaunch_at[i] = t + self.params.balls.relaunch_delay_s
 
@@ -290,6 +291,8 @@ class Simulation:
         for i, ap in enumerate(self.planner.arms):
             info = self._infos[i]
             ref = self._refs[i].p if self._refs is not None else self.states[i].p_racket
+            n_ref = self._refs[i].n if self._refs is not None else self.states[i].normal
+            n_now = self.states[i].normal
             arms.append(
                 ArmView(
                     plan=_plan_view(ap.plan),
@@ -300,6 +303,9 @@ class Simulation:
                     qp_us=info.qp_seconds * 1e6 if info else 0.0,
                     position_error=info.position_error if info else 0.0,
                     limit_ratios=dict(self.metrics.commanded.latest.get(i, {})),
+                    normal_error=float(
+                        np.arctan2(np.linalg.norm(np.cross(n_now, n_ref)), np.dot(n_now, n_ref))
+                    ),
                 )
             )
         m = self.metrics
@@ -326,4 +332,12 @@ class Simulation:
             world_version=self.world_version,
             shapes=world.shapes,
             robot_warnings=tuple(world.warnings),
+            last_landing_error_mm=(
+                m.recent_hits[-1].landing * 1000
+                if m.recent_hits and m.recent_hits[-1].landing is not None
+                else None
+            ),
+            balls_waiting=sum(
+                i < self.launcher.count for i in set(self.launcher.pending) | set(self._relaunch_at)
+            ),
         )

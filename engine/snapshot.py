@@ -85,6 +85,9 @@ class ArmView:
     limit_ratios: dict[str, float]
     """this tick's largest ratio of a joint's commanded velocity, acceleration, jerk (and
     torque, torque-driven) to its limit"""
+    normal_error: float = 0.0
+    """angle between the blade normal and its reference normal [rad] (what k₁ of the
+    orientation task acts on, as ``position_error`` [m] is for the position task)"""
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,11 @@ class Snapshot:
     """the drawable shapes of this world (the same tuple while the world is the same)"""
     robot_warnings: tuple[str, ...] = ()
     """what loading this world's robot had to say (held joints, a 6-joint arm, ...)"""
+    last_landing_error_mm: float | None = None
+    """horizontal distance between where the last hit's ball arrived and where its throw was
+    aimed [mm] (None if that ball's previous throw was not aimed at this racket)"""
+    balls_waiting: int = 0
+    """balls out of play that are scheduled to (re-)enter the pattern"""
 
 
 @dataclass(frozen=True)
