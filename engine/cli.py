@@ -5,6 +5,7 @@ juggle run [--preset NAME|PATH] [--balls N] [--duration S] [--seed K] [--noise S
 juggle serve [--preset NAME|PATH] [--host 127.0.0.1] [--port 8080]
 juggle presets list | show NAME | validate PATH
 juggle robot home PRESET [--write]
+juggle replay FILE [--host 127.0.0.1] [--port 8080]
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from . import presets
 from .bounds import MAX_DURATION_S
 from .files import PROJECT_ROOT, FileAccess, default_roots
 from .params import ParamError, Params, parse_assignment, to_json, with_value
+from .params.tree import ParamErrors
 
 
 def duration(text: str) -> float:
@@ -87,6 +89,126 @@ class Progress:
         print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
 
 
+def _num(x: object, fmt: str = "g", unit: str = "") -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        text = format(x, fmt)
+        return f"{text} {unit}".rstrip()
+    return str(x)
+
+
+def _dist(d: object, unit: str, fmt: str = ".3g", tail: str = "p95") -> str:
+    """``{"median": m, "p95": p}`` → "median m unit, p95 p unit" (– where unknown)."""
+    if not isinstance(d, dict):
+        return _num(d)
+    parts = [f"{k} {_num(v, fmt, unit)}" for k, v in d.items()]
+    return ", ".join(parts) if parts else "–"
+
+
+def _limits(d: object, how: str) -> list[tuple[str, str]]:
+    """One row per kind of joint limit: its peak ratio and how often it was exceeded."""
+    if not isinstance(d, dict):
+        return [(f"joint limits ({how})", "–" if d is None else str(d))]
+    rows = []
+    for kind, v in d.items():
+        name = f"joint {kind} / limit ({how})"
+        if v is None:
+            rows.append((name, "not measured"))
+            continue
+        peak, over = v.get("peak_ratio"), v.get("over_fraction") or 0.0
+        rows.append(
+            (name, f"peak {_num(peak, '.2f')}, over the limit in {over * 100:.2g} % of ticks")
+        )
+    return rows
+
+
+def format_summary(summary: dict) -> list[str]:
+    """The run's numbers as aligned lines with their units (``--json`` gives the raw ones).
+    Keys this function does not know are shown too, plainly."""
+    s = dict(summary)
+    lines: list[tuple[str, str]] = []
+
+    def take(key: str) -> object:
+        return s.pop(key, None)
+
+    lines.append(("balls", _num(take("balls"))))
+    sim, wall, rtf = take("sim_time_s"), take("wall_time_s"), take("real_time_factor")
+    lines.append(
+        (
+            "simulated",
+            f"{_num(sim, '.3f', 's')} in {_num(wall, '.1f', 's')} of wall time "
+            f"({_num(rtf, '.2f')}× real time)",
+        )
+    )
+    hits, per_arm = take("hits"), take("hits_per_arm")
+    if isinstance(per_arm, list) and len(per_arm) == 2:
+        lines.append(("hits", f"{hits} (left {per_arm[0]}, right {per_arm[1]})"))
+    else:
+        lines.append(("hits", _num(hits)))
+    drops, first = take("drops"), take("first_drop_s")
+    first_text = "none" if first is None else f"first at {first:.2f} s"
+    lines.append(("drops", f"{drops} ({first_text})" if drops else f"{drops}"))
+    lines.append(("longest run of hits", _num(take("max_consecutive_hits"))))
+    lines.append(("tick", _dist(take("tick_us"), "µs", ".0f")))
+    lines.append(("control part of a tick", _dist(take("control_us"), "µs", ".0f")))
+    lines.append(("QP solve", _dist(take("qp_us"), "µs", ".1f")))
+    lines.append(("QP failures", _num(take("qp_failures"))))
+    lines += _limits(take("limits"), "commanded")
+    measured = take("limits_measured")
+    if measured is not None:
+        lines += _limits(measured, "measured")
+    lines.append(("limit fallbacks (ticks)", _num(take("limit_fallbacks"))))
+    lines.append(("impact error", _dist(take("impact_error_mm"), "mm", ".1f")))
+    lines.append(("landing error", _dist(take("landing_error_mm"), "mm", ".1f")))
+    hi = take("hit_interval_s")
+    if isinstance(hi, dict):
+        lines.append(
+            (
+                "hit interval per racket",
+                f"median {_num(hi.get('median'), '.3f', 's')} "
+                f"(Shannon's 2F/N: {_num(hi.get('shannon'), '.3f', 's')})",
+            )
+        )
+    ft = take("flight_time_s")
+    if isinstance(ft, dict):
+        lines.append(
+            (
+                "flight time",
+                f"median {_num(ft.get('median'), '.3f', 's')} "
+                f"(planned {_num(ft.get('planned'), '.3f', 's')})",
+            )
+        )
+    alpha = take("alpha")
+    if isinstance(alpha, dict):
+        lines.append(
+            (
+                "α",
+                f"model {_num(alpha.get('model'), '.3f')}, "
+                f"measured at the impacts {_num(alpha.get('measured'), '.3f')}",
+            )
+        )
+    lines.append(("launches", _num(take("launches"))))
+    tracks = take("tracks")
+    if isinstance(tracks, dict):
+        lines.append(
+            (
+                "observer",
+                f"{tracks.get('impacts_modelled', 0)} impacts modelled, "
+                f"{tracks.get('recoveries', 0)} tracks restarted",
+            )
+        )
+    lines.append(("seed", _num(take("seed"))))
+    warnings = take("robot_warnings") or []
+    lines.append(("robot warnings", "; ".join(map(str, warnings)) if warnings else "none"))
+    for key, value in s.items():  # keys added later: shown plainly
+        if isinstance(value, dict):
+            value = ", ".join(f"{k} {_num(v)}" for k, v in value.items())
+        lines.append((key.replace("_", " "), _num(value)))
+    width = max(len(k) for k, _ in lines)
+    return [f"{k:<{width}}  {v}" for k, v in lines]
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .simulation import Simulation
 
@@ -98,8 +220,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        for key, value in summary.items():
-            print(f"{key:24s} {value}")
+        print("\n".join(format_summary(summary)))
     return 0
 
 
@@ -119,8 +240,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def cmd_presets(args: argparse.Namespace) -> int:
     if args.action == "list":
-        for name in presets.list_presets():
-            print(name)
+        names = presets.list_presets()
+        width = max((len(n) for n in names), default=0)
+        for name in names:
+            text = presets.description(name)
+            print(f"{name:<{width}}  {text}".rstrip())
         return 0
     if args.action == "show":
         if not args.target:
@@ -132,13 +256,20 @@ def cmd_presets(args: argparse.Namespace) -> int:
             raise ParamError("", "presets validate needs a PATH")
         from .world import validate
 
-        params = presets.load(args.target)
+        params = presets.load(args.target, every_error=True)
         world = validate(params, _access(args))
         for warning in world.warnings:
             print(f"{args.target}: warning: {warning}")
         print(f"{args.target}: valid")
         return 0
     raise ParamError("", f"unknown action {args.action!r}")
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """The dashboard, showing a replay file exported from it (``webapp.replay``)."""
+    from webapp.replay import serve_file
+
+    return serve_file(Path(args.file), host=args.host, port=args.port, access=_access(args))
 
 
 def home_target(name_or_path: str, access: FileAccess) -> Path:
@@ -183,15 +314,27 @@ ALLOW_HELP = (
 )
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Defaults in ``--help``, except where there is none to show (None, a flag's False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False or action.help is None:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    fmt = {"formatter_class": _HelpFormatter}
     parser = argparse.ArgumentParser(
-        prog="juggle", description="Dual-arm ping-pong ball juggler (DART + QP control)."
+        prog="juggle", description="Dual-arm ping-pong ball juggler (DART + QP control).", **fmt
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="simulate headless and print the metrics")
+    run = sub.add_parser("run", help="simulate headless and print the metrics", **fmt)
     run.add_argument("--preset", default=presets.DEFAULT_PRESET, help="preset NAME or PATH")
-    run.add_argument("--balls", type=int, help="number of balls (balls.count)")
+    run.add_argument(
+        "--balls", type=int, help="number of balls (balls.count; default: the preset's)"
+    )
     run.add_argument(
         "--duration",
         type=duration,
@@ -199,34 +342,53 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"simulated seconds (at most {MAX_DURATION_S:g})",
     )
     run.add_argument("--seed", type=int, default=0, help="random seed (vision noise)")
-    run.add_argument("--noise", type=float, help="vision noise σ [m] (vision.noise_m)")
-    run.add_argument("--set", action="append", metavar="dotted.key=value", help="set any parameter")
+    run.add_argument(
+        "--noise", type=float, help="vision noise σ [m] (vision.noise_m; default: the preset's)"
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        metavar="dotted.key=value",
+        help="set any parameter of the tree (repeatable), e.g. controller.k1=30",
+    )
     run.add_argument("--json", action="store_true", help="one JSON object on stdout")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     run.set_defaults(func=cmd_run)
 
-    serve = sub.add_parser("serve", help="start the dashboard")
+    serve = sub.add_parser("serve", help="start the dashboard", **fmt)
     serve.add_argument("--preset", default=presets.DEFAULT_PRESET, help="preset NAME or PATH")
-    serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8080)
-    serve.add_argument("--seed", type=int, default=0)
-    serve.add_argument("--set", action="append", metavar="dotted.key=value")
+    _listen_args(serve)
+    serve.add_argument("--seed", type=int, default=0, help="random seed (vision noise)")
+    serve.add_argument(
+        "--set",
+        action="append",
+        metavar="dotted.key=value",
+        help="set any parameter of the tree (repeatable), e.g. controller.k1=30",
+    )
     serve.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     serve.set_defaults(func=cmd_serve)
 
-    pre = sub.add_parser("presets", help="list, show or validate presets")
-    pre.add_argument("action", choices=("list", "show", "validate"))
+    pre = sub.add_parser(
+        "presets",
+        help="list, show or validate presets",
+        description="list: the presets in presets/ with their descriptions; show NAME: its "
+        "full tree as JSON; validate PATH: check every value (all bad keys at once) and load "
+        "the robot it names",
+        **fmt,
+    )
+    pre.add_argument("action", choices=("list", "show", "validate"), help="what to do")
     pre.add_argument("target", nargs="?", help="preset NAME (show) or PATH (validate)")
     pre.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     pre.set_defaults(func=cmd_presets)
 
-    robot = sub.add_parser("robot", help="robot helpers")
+    robot = sub.add_parser("robot", help="robot helpers", **fmt)
     robot_sub = robot.add_subparsers(dest="action", required=True)
     home = robot_sub.add_parser(
         "home",
         help="find each arm's home pose: the blade at its middle nominal impact point, "
         "along its nominal normal",
+        **fmt,
     )
     home.add_argument("preset", help="preset NAME or PATH")
     home.add_argument(
@@ -234,7 +396,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     home.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     home.set_defaults(func=cmd_robot)
+
+    replay = sub.add_parser(
+        "replay",
+        help="open a replay file exported from the dashboard (Run → Replay → Export)",
+        description="Start the dashboard paused on a replay file: scrub its timeline to see "
+        "any moment of it again. The robot is rebuilt from the tuning stored in the file.",
+        **fmt,
+    )
+    replay.add_argument("file", help="a .npz file exported from the dashboard")
+    _listen_args(replay)
+    replay.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
+    replay.set_defaults(func=cmd_replay)
     return parser
+
+
+def _listen_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on; any other than loopback prints a URL with an access token",
+    )
+    parser.add_argument("--port", type=int, default=8080, help="TCP port of the dashboard")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -242,6 +425,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except ParamErrors as e:
+        print(f"juggle: error: {len(e.errors)} bad entries:", file=sys.stderr)
+        for err in e.errors:
+            print(f"  {err}", file=sys.stderr)
+        return 2
     except ParamError as e:
         print(f"juggle: error: {e}", file=sys.stderr)
         return 2

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from .bounds import MAX_PRESET_BYTES
 from .files import PROJECT_ROOT
-from .params import ParamError, Params, loads, to_json
+from .params import ParamError, Params, loads, migrate, parse_json, to_json
+from .params.tree import from_dict_all
 
 PRESET_DIR = PROJECT_ROOT / "presets"
 DEFAULT_PRESET = "three_ball_cascade"
@@ -27,6 +28,28 @@ class PresetError(ParamError):
 
 def list_presets(directory: Path = PRESET_DIR) -> list[str]:
     return sorted(p.stem for p in directory.glob("*.json"))
+
+
+def description(name: str, directory: Path = PRESET_DIR) -> str:
+    """The one-line ``description`` of the preset NAME ("" when it has none); a file that
+    cannot be read says so instead (listing presets never fails on one bad file)."""
+    path = directory / f"{name}.json"
+    try:
+        if path.stat().st_size > MAX_PRESET_BYTES:
+            return f"(not read: larger than {MAX_PRESET_BYTES} bytes)"
+        data = parse_json(path.read_text(encoding="utf-8"), source=str(path))
+    except (OSError, UnicodeDecodeError, ParamError) as e:
+        return f"(not read: {getattr(e, 'message', e)})"
+    text = data.get("description", "") if isinstance(data, dict) else ""
+    return " ".join(text.split()) if isinstance(text, str) else ""
+
+
+def parse(text: str | bytes, source: str = "preset", *, every_error: bool = False) -> Params:
+    """A validated tree from preset JSON. ``every_error``: a bad tree raises
+    :class:`~engine.params.tree.ParamErrors` listing every bad key, not just the first."""
+    if not every_error:
+        return loads(text, source=source)
+    return from_dict_all(Params, migrate(parse_json(text, source)))
 
 
 def resolve(name_or_path: str, directory: Path = PRESET_DIR) -> Path:
@@ -45,11 +68,12 @@ def resolve(name_or_path: str, directory: Path = PRESET_DIR) -> Path:
     return candidate
 
 
-def load(name_or_path: str, directory: Path = PRESET_DIR) -> Params:
-    return _read(resolve(name_or_path, directory))
+def load(name_or_path: str, directory: Path = PRESET_DIR, *, every_error: bool = False) -> Params:
+    """A preset by name or path (``every_error``: report all bad keys, see :func:`parse`)."""
+    return _read(resolve(name_or_path, directory), every_error=every_error)
 
 
-def _read(path: Path) -> Params:
+def _read(path: Path, *, every_error: bool = False) -> Params:
     try:
         size = path.stat().st_size
         if size > MAX_PRESET_BYTES:
@@ -59,7 +83,7 @@ def _read(path: Path) -> Params:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:
         raise PresetError("", f"cannot read {path}: {e}") from None
-    return loads(text, source=str(path))
+    return parse(text, source=str(path), every_error=every_error)
 
 
 def load_named(name: str, directory: Path = PRESET_DIR) -> Params:

@@ -35,6 +35,8 @@ ROBOT_PRESETS: dict[str, dict] = {
     # two copies of the Franka Panda description (real meshes), the racket's handle held
     # between the fingers of the hand
     "panda_pair": {
+        "description": "three balls on two Franka Panda arms (example-robot-data meshes), "
+        "the rackets held in the hands",
         "balls.count": 3,
         **_arms(
             f"{ERD}/panda_description/urdf/panda.urdf",
@@ -60,6 +62,8 @@ ROBOT_PRESETS: dict[str, dict] = {
     },
     # Rethink Baxter: one URDF with both arms; head and grippers held at 0 (the default)
     "baxter": {
+        "description": "three balls on Rethink Baxter (one URDF with both arms), head and "
+        "grippers held",
         "balls.count": 3,
         **_arms(
             f"{ERD}/baxter_description/urdf/baxter.urdf",
@@ -89,18 +93,27 @@ ROBOT_PRESETS: dict[str, dict] = {
 }
 
 PRESETS: dict[str, dict] = {
-    "one_ball": {"balls.count": 1},
-    "two_balls": {"balls.count": 2},
+    "one_ball": {
+        "description": "one ball thrown back and forth between the rackets (0.6 s flights)",
+        "balls.count": 1,
+    },
+    "two_balls": {
+        "description": "two balls on the three lanes (0.6 s flights)",
+        "balls.count": 2,
+    },
     # three balls under the Panda's limits: 2F/N = 0.667 s between one racket's hits with
     # F = 1.0 s, for 0.06 s of swing and up to two lane spacings (0.2 m) of quintic move at
     # 4 m/s² with time to spare (see the README's "Juggling that a real arm can do"); the
     # launch height is the pattern's apex rise g F²/8
     "three_ball_cascade": {
+        "description": "the report's three-ball cascade under the Panda's limits (1.0 s "
+        "flights, apex 1.2 m above the rackets); the default",
         "balls.count": 3,
         "planner.flight_time_s": 1.0,
         "balls.launch_height_m": 1.226,
     },
     "five_balls": {
+        "description": "five balls on five lanes (0.8 s flights): each racket hits every 0.32 s",
         "balls.count": 5,
         "planner.flight_time_s": 0.8,
         "balls.launch_height_m": 0.78,

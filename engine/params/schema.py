@@ -874,6 +874,11 @@ class MetricsParams:
 class Params:
     """The whole tunable state of a simulation."""
 
+    description: str = param(
+        "",
+        "one line saying what this preset is for (shown by `juggle presets list` and the "
+        "dashboard's preset list); changes nothing in the simulation",
+    )
     robot: RobotParams = section(RobotParams, "robot description")
     world: WorldParams = section(WorldParams, "simulated world (truth)")
     balls: BallParams = section(BallParams, "balls and launcher")

@@ -30,6 +30,24 @@ class ParamError(ValueError):
         self.message = message
 
 
+class ParamErrors(ParamError):
+    """Several invalid entries at once, from :func:`from_dict_all`: ``errors`` lists each one
+    (a :class:`ParamError` naming its key); ``key`` and ``message`` are the first's, so code
+    that handles one error still shows something true."""
+
+    def __init__(self, errors: list[ParamError]) -> None:
+        if not errors:
+            raise ValueError("ParamErrors needs at least one error")
+        self.errors = list(errors)
+        first = self.errors[0]
+        more = len(self.errors) - 1
+        message = first.message + (f" (and {more} more)" if more else "")
+        super().__init__(first.key, message)
+
+    def __str__(self) -> str:
+        return "; ".join(str(e) for e in self.errors)
+
+
 @dataclass(frozen=True)
 class Meta:
     """What the tree knows about one field besides its type and default."""
@@ -159,9 +177,11 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _convert(key: str, tp: Any, value: Any, meta: Meta, default: Any) -> Any:
+def _convert(
+    key: str, tp: Any, value: Any, meta: Meta, default: Any, errors: list | None = None
+) -> Any:
     if dataclasses.is_dataclass(tp):
-        return from_dict(tp, value, key, base=default)
+        return from_dict(tp, value, key, base=default, errors=errors)
     if typing.get_origin(tp) is tuple:
         if not isinstance(value, (list, tuple)):
             raise ParamError(key, f"expected a list, got {_short(value)}")
@@ -180,7 +200,13 @@ def _convert(key: str, tp: Any, value: Any, meta: Meta, default: Any) -> Any:
                 raise ParamError(key, f"needs at least {least}")
             defaults = default if isinstance(default, tuple) and default else (item(),)
             return tuple(
-                from_dict(item, v, _join(key, i), base=defaults[min(i, len(defaults) - 1)])
+                from_dict(
+                    item,
+                    v,
+                    _join(key, i),
+                    base=defaults[min(i, len(defaults) - 1)],
+                    errors=errors,
+                )
                 for i, v in enumerate(value)
             )
         if item is str:
@@ -205,36 +231,71 @@ def _convert(key: str, tp: Any, value: Any, meta: Meta, default: Any) -> Any:
     raise ParamError(key, f"unsupported type {tp!r}")
 
 
-def from_dict(cls: type, data: Any, path: str = "", *, base: Any = None) -> Any:
+def from_dict(
+    cls: type,
+    data: Any,
+    path: str = "",
+    *,
+    base: Any = None,
+    errors: list[ParamError] | None = None,
+) -> Any:
     """Build a validated tree of ``cls`` from JSON data.
 
     Missing keys take their values from ``base`` (the defaults when None); unknown keys,
-    wrong types and out-of-range values raise :class:`ParamError` naming the key.
+    wrong types and out-of-range values raise :class:`ParamError` naming the key — the first
+    one met. With an ``errors`` list, every bad entry is appended to it instead and keeps
+    its value from ``base``, so that one pass finds them all (:func:`from_dict_all`).
     """
-    if not isinstance(data, dict):
-        raise ParamError(path, f"expected an object, got {type(data).__name__}")
     base = base if base is not None else cls()
+
+    def bad(e: ParamError) -> None:
+        if errors is None:
+            raise e
+        errors.append(e)
+
+    if not isinstance(data, dict):
+        bad(ParamError(path, f"expected an object, got {type(data).__name__}"))
+        return base
     fields = dataclasses.fields(cls)
     names = {f.name for f in fields}
     for k in data:
         if k not in names:
-            raise ParamError(
-                _join(path, _short(k) if not isinstance(k, str) else k[:60]),
-                f"unknown key (allowed: {', '.join(sorted(names))})",
+            bad(
+                ParamError(
+                    _join(path, _short(k) if not isinstance(k, str) else k[:60]),
+                    f"unknown key (allowed: {', '.join(sorted(names))})",
+                )
             )
     hints = _hints(cls)
     values = {}
     for f in fields:
         key = _join(path, f.name)
         current = getattr(base, f.name)
+        values[f.name] = current
         if f.name in data:
-            values[f.name] = _convert(key, hints[f.name], data[f.name], _meta(f), current)
-        else:
-            values[f.name] = current
+            try:
+                values[f.name] = _convert(
+                    key, hints[f.name], data[f.name], _meta(f), current, errors
+                )
+            except ParamError as e:
+                bad(e)
     tree = cls(**values)
     check = getattr(tree, "check", None)
     if check is not None:
-        check(path)
+        try:
+            check(path)
+        except ParamError as e:
+            bad(e)
+    return tree
+
+
+def from_dict_all(cls: type, data: Any, path: str = "", *, base: Any = None) -> Any:
+    """:func:`from_dict` that reports every bad entry at once: raises :class:`ParamErrors`
+    listing each (in the tree's order), or returns the validated tree."""
+    errors: list[ParamError] = []
+    tree = from_dict(cls, data, path, base=base, errors=errors)
+    if errors:
+        raise ParamErrors(errors)
     return tree
 
 
