@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from engine.params import ParamError
+from engine.params.tree import ParamErrors
 from engine.runner import Runner
 
 Report = Callable[[Any, str, bool], None]
@@ -129,6 +130,11 @@ class Edits:
                 message = item.fn()
                 if message:
                     self.report(item.client, message, False)
+        except ParamErrors as e:  # every bad key of a preset at once
+            if isinstance(item, _Set) and item.on_refused is not None:
+                item.on_refused()
+            listed = "; ".join(str(x) for x in e.errors)
+            self.report(item.client, f"refused: {len(e.errors)} bad entries: {listed}", True)
         except ParamError as e:
             if isinstance(item, _Set) and item.on_refused is not None:
                 item.on_refused()

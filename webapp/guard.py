@@ -15,7 +15,8 @@ puts a :class:`Guard` in front of all of it, right after the ``viser.ViserServer
   websocket is admitted with that cookie (or ``?token=`` on its URL, for scripts). At most
   :attr:`Limits.clients` connections.
 * **What they send** (each connection's ``recv``, before viser decodes a frame): only the
-  messages the dashboard's page sends (camera, GUI values, uploads, gizmo drags), each
+  messages the dashboard's page sends (camera, GUI values, uploads, gizmo drags, a form's
+  submit when Enter is pressed in a typed field), each
   checked field by field. A GUI update may change only ``value`` (a button: only a click),
   and the value must fit the control: number type (an int control refuses 2.5), finite,
   within min/max, vector length and ranges, one of a dropdown's options, text of bounded
@@ -362,6 +363,8 @@ class Guard:
             _messages.TransformControlsUpdateMessage: self._check_transform,
             _messages.TransformControlsDragStartMessage: self._check_drag,
             _messages.TransformControlsDragEndMessage: self._check_drag,
+            _messages.GuiFormSubmitMessage: self._check_form,
+            _messages.GuiFormDirtyMessage: self._check_form,
         }
         """the only messages passed on to viser, each with its check"""
 
@@ -583,6 +586,18 @@ class Guard:
         if handle is None or handle._impl.removed:
             return None
         return handle
+
+    def _check_form(self, client_id: int, m: Any) -> None:
+        """A form's submit (Enter in one of its fields) or first edit: only for a form."""
+        uuid = m.uuid
+        handle = None
+        if isinstance(uuid, str):
+            handle = self.server.gui._container_handle_from_uuid.get(uuid)
+            client = self._client(client_id)
+            if handle is None and client is not None:
+                handle = client.gui._container_handle_from_uuid.get(uuid)
+        if not isinstance(handle, viser.GuiFormHandle) or handle._impl.removed:
+            raise _Drop(f"{type(m).__name__} is not accepted for no form ({_short(uuid)})")
 
     def _check_camera(self, client_id: int, m: Any) -> None:
         why = (

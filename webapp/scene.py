@@ -28,7 +28,21 @@ from engine.snapshot import Snapshot, VisualShape
 from .edits import Edits
 
 ARM_COLORS = ((0.85, 0.25, 0.2), (0.2, 0.45, 0.9))
-"""left, right: intercept markers, gizmo arrows"""
+"""left, right: intercept markers, gizmo arrows, labels"""
+BALL_COLORS = (
+    (0.96, 0.62, 0.0),
+    (0.17, 0.54, 0.24),
+    (0.68, 0.24, 0.79),
+    (0.08, 0.67, 0.75),
+    (0.90, 0.29, 0.50),
+)
+"""ball k's colour: five hues apart from each other and from the arms' red and blue (one
+warm colour only: amber, green, purple, cyan, pink)"""
+RING_RADIUS_M = 0.03
+"""radius of the ring that marks a planned intercept (a ring, not a ball)"""
+_RING_SEGMENTS = 24
+_LABEL_OFFSET = np.array([0.0, 0.0, -0.07])
+"""a racket's label sits this far from its blade centre [m]"""
 _UNMATCHED = (0.6, 0.6, 0.6)
 _PATH_POINTS = 28
 _TRAIL_FRAMES = 14
@@ -123,15 +137,18 @@ class ImpactGizmos:
     handles: dict[str, Any] = field(default_factory=dict)
     """'planner.left.0' → transform controls"""
     markers: dict[str, Any] = field(default_factory=dict)
-    """'planner.left.0' → frame holding the dot and the arrow"""
+    """'planner.left.0' → frame holding the dot, the arrow and the lane label"""
+    lane_labels: dict[str, Any] = field(default_factory=dict)
     _set_wxyz: dict[str, np.ndarray] = field(default_factory=dict)
     _shown: Params | None = None
     visible: bool = True
+    labels: bool = True
+    """lane numbers (L1, R1, ...) under the nominal points"""
 
     def build(self, params: Params) -> None:
         for h in [*self.handles.values(), *self.markers.values()]:
             h.remove()
-        self.handles, self.markers, self._set_wxyz = {}, {}, {}
+        self.handles, self.markers, self._set_wxyz, self.lane_labels = {}, {}, {}, {}
         scene = self.server.scene
         for a, side in enumerate(SIDES):
             for j, point in enumerate(getattr(params.planner, side)):
@@ -156,6 +173,14 @@ class ImpactGizmos:
                     color=_rgb255(ARM_COLORS[a]),
                     subdivisions=1,
                     material=MATERIAL,
+                )
+                self.lane_labels[key] = scene.add_label(
+                    f"/impact_points/{side}_{j}/lane",
+                    lane_label(a, j),
+                    position=(0.0, 0.0, 0.15),
+                    font_screen_scale=0.75,
+                    anchor="bottom-center",
+                    visible=self.labels,
                 )
                 h = scene.add_transform_controls(
                     f"/impact_gizmos/{side}_{j}",
@@ -229,6 +254,29 @@ class ImpactGizmos:
         for h in self.handles.values():
             h.visible = visible
 
+    def set_labels(self, visible: bool) -> None:
+        self.labels = visible
+        for handle in self.lane_labels.values():
+            handle.visible = visible
+
+
+def lane_label(arm: int, j: int) -> str:
+    """The label of racket ``arm``'s nominal point ``j``: L1, L2, ... / R1, R2, ... — the
+    lane number, as in the Tuning tab's "left b₁ (lane 1)"."""
+    return f"{'LR'[arm]}{j + 1}"
+
+
+def ring_segments(center: np.ndarray, normal: np.ndarray, radius: float) -> np.ndarray:
+    """(k, 2, 3) segments of a circle of ``radius`` around ``center``, across ``normal``."""
+    n = np.asarray(normal, dtype=float)
+    n = n / max(float(np.linalg.norm(n)), 1e-12)
+    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    phi = np.linspace(0.0, 2.0 * np.pi, _RING_SEGMENTS + 1)
+    pts = center + radius * (np.cos(phi)[:, None] * a + np.sin(phi)[:, None] * b)
+    return polyline_segments(pts)
+
 
 def _point(params: Params, key: str) -> ImpactPoint:
     _, side, j = key.split(".")
@@ -270,17 +318,20 @@ class SceneView:
                 thickness_units="screen",
             )  # fmt: skip
 
+        self.show_labels = True
         self.predicted = lines("/paths/predicted", 3.0)
         self.planned = lines("/paths/planned", 3.0)
         self.normals = lines("/paths/normals", 2.0)
+        self.rings = lines("/paths/intercepts", 2.5)
+        """each racket's planned intercept: a ring across the planned normal"""
         self.trails = lines("/trails", 2.0)
-        self.intercepts = [
-            scene.add_icosphere(
-                f"/intercept/{side}",
-                radius=0.014,
-                color=ARM_COLORS[a],
-                opacity=0.75,
-                visible=False,
+        self.racket_labels = [
+            scene.add_label(
+                f"/labels/racket_{side}",
+                f"{side} racket",
+                position=(0.5, 0.3 * (1 - 2 * a), 0.3),
+                font_screen_scale=0.9,
+                anchor="top-center",
             )
             for a, side in enumerate(SIDES)
         ]
@@ -369,12 +420,14 @@ class SceneView:
             (s for s in shapes if s.body >= self.ball_body0 and s.kind == "sphere"),
             key=lambda s: s.body,
         )
-        self.ball_colors = np.array([s.color for s in balls], dtype=float).reshape(-1, 3)
+        self.ball_colors = np.array(
+            [BALL_COLORS[i % len(BALL_COLORS)] for i in range(len(balls))], dtype=float
+        ).reshape(-1, 3)
         self.balls = [
             scene.add_icosphere(
                 f"/balls/ball_{i}",
                 radius=float(s.size[0]),
-                color=_rgb255(s.color),
+                color=_rgb255(self.ball_colors[i]),
                 subdivisions=2,
                 material=MATERIAL,
                 cast_shadow=SHADOWS,
@@ -422,6 +475,11 @@ class SceneView:
         colors = self._track_colors(snap)
         self._draw_paths(snap, colors)
         self._draw_trails(snap)
+        for label, arm in zip(self.racket_labels, snap.arms, strict=False):
+            self._set_visible(label, self.show_labels)
+            if self.show_labels:  # under the blade, following it
+                below = np.asarray(arm.reference, dtype=float) + _LABEL_OFFSET
+                label.position = tuple(float(x) for x in below)
 
     def _track_colors(self, snap: Snapshot) -> dict[int, np.ndarray]:
         """Colour of each track: that of the true ball nearest its estimate."""
@@ -446,15 +504,14 @@ class SceneView:
                 cols.append(np.broadcast_to(colors.get(path.track, _UNMATCHED), s.shape))
         self._lines(self.predicted, segs, cols)
 
-        segs, cols, nsegs, ncols = [], [], [], []
+        segs, cols, nsegs, ncols, rsegs, rcols = [], [], [], [], [], []
         for a, arm in enumerate(snap.arms):
             plan = arm.plan
-            marker = self.intercepts[a]
             if plan is None or not self.show_paths:
-                self._set_visible(marker, False)
                 continue
-            marker.position = tuple(float(x) for x in plan.ball_hit)
-            self._set_visible(marker, True)
+            ring = ring_segments(np.asarray(plan.ball_hit), np.asarray(plan.normal), RING_RADIUS_M)
+            rsegs.append(ring)
+            rcols.append(np.broadcast_to(ARM_COLORS[a], ring.shape))
             out = flight.sample(plan.ball_hit, plan.v_out, plan.flight_time, 2 * _PATH_POINTS)
             s = polyline_segments(out, dashed=True)
             segs.append(s)
@@ -464,6 +521,7 @@ class SceneView:
             ncols.append(np.broadcast_to(ARM_COLORS[a], (1, 2, 3)))
         self._lines(self.planned, segs, cols)
         self._lines(self.normals, nsegs, ncols)
+        self._lines(self.rings, rsegs, rcols)
 
     def _draw_trails(self, snap: Snapshot) -> None:
         if snap.t < self._last_t:  # a reset: forget the old trails
@@ -488,3 +546,56 @@ class SceneView:
         base = self.ball_colors[balls][:, None, :]
         cols = np.broadcast_to(base * fade + (1.0 - fade) * 0.85, segs.shape)
         self._lines(self.trails, [segs], [cols])
+
+
+# ----------------------------------------------------------------------------------------------
+# The camera
+# ----------------------------------------------------------------------------------------------
+
+VIEW_FROM = np.array([-1.0, -0.4, 0.75])
+"""where the camera looks from, relative to what it frames: behind the robot and above it,
+so that the left arm is on the left of the picture (as the robot sees it)"""
+FRAME_MARGIN = 1.08
+"""room around what is framed"""
+GRAVITY = 9.81
+
+
+def pattern_box(params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """The box the juggling fills: both rackets' nominal points, the rackets' reach below
+    and beside them, the highest apex a throw may have (flight time plus its adjustment, or
+    the apex height) and the launch height [m]."""
+    pp = params.planner
+    pts = np.array([p.position for p in (*pp.left, *pp.right)], dtype=float).reshape(-1, 3)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    if pp.throw == "apex":
+        rise = pp.apex_height_m
+    else:
+        f = pp.flight_time_s + pp.flight_time_adjust_s
+        rise = GRAVITY * f * f / 8.0
+    rise = max(rise, params.balls.launch_height_m)
+    r = params.world.ball_radius_m + params.robot.racket.blade_radius_m
+    lo = np.array([min(lo[0] - r, 0.0), lo[1] - r - 0.1, lo[2] - 0.25])
+    hi = np.array([hi[0] + r, hi[1] + r + 0.1, hi[2] + rise + params.world.ball_radius_m])
+    return lo, hi
+
+
+def frame_box(
+    lo: np.ndarray, hi: np.ndarray, *, aspect: float, fov: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Camera position and look-at point that show the whole box from :data:`VIEW_FROM`, for
+    a canvas of ``aspect`` (width/height) and a vertical field of view ``fov`` [rad]."""
+    center = (np.asarray(lo, float) + np.asarray(hi, float)) / 2.0
+    back = VIEW_FROM / np.linalg.norm(VIEW_FROM)  # towards the camera
+    right = np.cross(-back, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, -back)
+    tan_v = np.tan(max(fov, 0.1) / 2.0)
+    tan_h = tan_v * max(aspect, 0.1)
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
+    rel = corners - center
+    depth = rel @ back
+    need = np.maximum(np.abs(rel @ right) / tan_h, np.abs(rel @ up) / tan_v) + depth
+    distance = float(need.max()) * FRAME_MARGIN
+    return center + distance * back, center
