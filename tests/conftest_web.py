@@ -194,8 +194,10 @@ class Client:
             self.replayed = True
         elif kind == "GuiModalMessage":
             self.modals[m["uuid"]] = m["title"]
-        elif kind == "GuiCloseModalMessage":
+        elif kind == "GuiCloseModalMessage":  # the page drops what the modal held
             self.modals.pop(m["uuid"], None)
+            for uuid in [u for u, g in self.gui.items() if g.container == m["uuid"]]:
+                self.gui.pop(uuid, None)
         elif kind == "NotificationShowMessage":
             self.notifications.append(dict(m["props"]))
         elif kind == "FileTransferStartDownload":
@@ -252,6 +254,27 @@ class Client:
 
     def click(self, uuid: str) -> None:
         self.send(_messages.GuiUpdateMessage(uuid, {"value": True}))
+
+    def press(self, uuid: str, option: str) -> None:
+        """Click one button of a button group."""
+        self.send(_messages.GuiUpdateMessage(uuid, {"value": option}))
+
+    def form_of(self, uuid: str) -> str:
+        """The form a control sits in (through its folders)."""
+        with self._lock:
+            g = self.gui[uuid]
+            while g.type != "GuiFormMessage":
+                g = self.gui[g.container]
+            return g.uuid
+
+    def submit(self, uuid: str) -> None:
+        """Press Enter in control ``uuid``: the browser submits its form."""
+        self.send(_messages.GuiFormSubmitMessage(self.form_of(uuid)))
+
+    def type(self, uuid: str, text: Any) -> None:
+        """Type ``text`` into a field and press Enter."""
+        self.set_value(uuid, text)
+        self.submit(uuid)
 
     def upload(self, uuid: str, filename: str, content: bytes) -> None:
         transfer = str(uuidlib.uuid4())

@@ -4,7 +4,6 @@ viser's protocol like browser tabs do."""
 from __future__ import annotations
 
 import json
-import math
 import shutil
 import socket
 import time
@@ -18,7 +17,17 @@ from engine.params import Params, get_value, leaves, loads, to_json
 from engine.rotations import quat_z_to
 from tests.conftest_web import free_port, serving, wait_for
 from webapp.app import MAX_FPS, check_port, serve
-from webapp.controls import RESET_NOTE, folder_path, hint, widget_kind
+from webapp.controls import (
+    CHANGED_MARK,
+    RESET_NOTE,
+    TYPED,
+    folder_path,
+    hint,
+    label,
+    slider_spec,
+    widget_kind,
+)
+from webapp.entry import DRAFT_MARK
 
 
 def _key_prefix(key: str, reset: bool) -> str:
@@ -49,18 +58,35 @@ def client(served):
 
 
 def test_every_leaf_gets_a_widget_chosen_from_its_metadata():
-    kinds = {leaf.key: widget_kind(leaf) for leaf in leaves(Params())}
-    assert kinds["controller.k1"] == "slider"
-    assert kinds["controller.w1"] == kinds["controller.w2"] == "number"  # spans decades
+    tree = {leaf.key: leaf for leaf in leaves(Params())}
+    kinds = {key: widget_kind(leaf) for key, leaf in tree.items()}
+    assert kinds["controller.k1"] == kinds["controller.w1"] == kinds["balls.count"] == "number"
+    assert not slider_spec(tree["controller.k1"]).log  # 0–200: a linear slider
+    assert slider_spec(tree["controller.w1"]).log  # 0.001–1e6: a log₁₀ slider
+    assert slider_spec(tree["controller.w2"]).marks[0] == (-3.0, "1e-3")
     assert kinds["controller.solver"] == "dropdown"
     assert kinds["planner.normal_law"] == "dropdown"
     assert kinds["planner.left.0.position"] == kinds["planner.left.0.normal"] == "vector3"
     assert kinds["controller.joint_weights"] == "numbers"
     assert kinds["robot.left.urdf"] == "text"
-    assert kinds["balls.count"] == "slider"
     assert folder_path("planner.left.0.position") == ("planner", "left #0")
-    for leaf in leaves(Params()):
+    for leaf in tree.values():
         assert (RESET_NOTE in hint(leaf)) == leaf.meta.reset
+    # human labels with units; the key stays in the hint
+    assert label(tree["controller.k1"]) == "k₁ (position) [1/s]"
+    assert label(tree["planner.alpha"]) == "α (model)"
+    assert label(tree["world.alpha"]) == "α (world)"
+    assert label(tree["planner.flight_time_s"]) == "flight time [s]"
+    assert label(tree["world.dt_s"]) == "time step Δt [s] ↻"
+    assert hint(tree["controller.k1"]).startswith("controller.k1: ")
+
+
+def _number_value(leaf, shown):
+    """What a control shows, as the tree's value (a log slider shows log₁₀)."""
+    spec = slider_spec(leaf)
+    if spec is not None and spec.log:
+        return 10.0**shown
+    return shown
 
 
 def test_the_page_has_a_control_for_every_tunable_of_the_tree(served, client):
@@ -74,10 +100,26 @@ def test_the_page_has_a_control_for_every_tunable_of_the_tree(served, client):
             want = leaf.value
             if isinstance(want, tuple):
                 assert tuple(value) == pytest.approx(want), leaf.key
-            elif isinstance(want, float):
-                assert value == pytest.approx(want), leaf.key
+            elif isinstance(want, (float, int)) and not isinstance(want, bool):
+                assert _number_value(leaf, value) == pytest.approx(want, rel=1e-6), leaf.key
             else:
                 assert value == want, leaf.key
+        if widget_kind(leaf) == "number":  # and a field to type it into
+            typed = client.find(hint_starts=f"{leaf.key}{TYPED}:")
+            assert len(typed) == 1, leaf.key
+            assert float(typed[0].value) == pytest.approx(leaf.value), leaf.key
+
+
+def test_advanced_fields_are_folded_away_and_sections_have_human_names(served, client):
+    folders = {g.uuid: g for g in client.find() if g.type == "GuiFolderMessage"}
+    by_label = {g.props["label"]: g for g in folders.values()}
+    assert {"Controller (QP)", "Planner", "World (truth)", "Observer (Kalman)"} <= set(by_label)
+    braking = client.one(hint_starts="controller.braking:")  # an advanced field
+    parent = folders[client.gui[braking.uuid].container]
+    assert parent.props["label"] == "advanced" and not parent.props["expand_by_default"]
+    assert folders[parent.container].props["label"] == "Controller (QP)"
+    k1 = client.one(hint_starts="controller.k1:")
+    assert folders[client.gui[k1.uuid].container].props["label"] == "Controller (QP)"
 
 
 # -- a change reaches the engine, and every tab --------------------------------------------------
@@ -93,6 +135,8 @@ def test_a_slider_change_reaches_the_engine_and_the_other_tabs(served, client):
         assert served.runner.version == version + 1
         other_k1 = other.one(hint_starts="controller.k1:")
         wait_for(lambda: other.value_of(other_k1.uuid) == 55.0)
+        typed = other.one(hint_starts=f"controller.k1{TYPED}:")
+        wait_for(lambda: other.value_of(typed.uuid) == "55")  # its field follows
         # the engine's own tree, changed elsewhere (another tab's preset, a script), shows too
         served.runner.update("controller.k2", 33.0)
         k2 = client.one(hint_starts="controller.k2:")
@@ -101,20 +145,54 @@ def test_a_slider_change_reaches_the_engine_and_the_other_tabs(served, client):
         other.close()
 
 
-def test_an_out_of_range_value_is_refused_with_a_message_and_the_control_put_back(served, client):
-    k1 = client.one(hint_starts="controller.k1:")
-    before = served.runner.params
-    client.set_value(k1.uuid, 500.0)  # beyond the slider: a hand-made message
-    wait_for(
-        lambda: any("refused" in m and "controller.k1" in m for m in served.dashboard.messages)
-    )
-    assert served.runner.params == before
-    wait_for(lambda: client.value_of(k1.uuid) == before.controller.k1)
-    wait_for(lambda: any(n["color"] == "red" for n in client.notifications))
-    client.set_value(k1.uuid, math.nan)
-    served.dashboard.edits.wait_idle()
-    time.sleep(0.2)
-    assert served.runner.params == before
+def test_typed_values_act_only_when_committed(served, client):
+    """Typing "45" never sets 4; Enter commits; a refused or unreadable entry puts the
+    engine's value back in every tab, with the reason."""
+    other = served.client()
+    try:
+        k1 = client.one(hint_starts=f"controller.k1{TYPED}:").uuid
+        other_k1 = other.one(hint_starts=f"controller.k1{TYPED}:").uuid
+        for text in ("4", "45"):
+            client.set_value(k1, text)
+        wait_for(lambda: served.dashboard.drafts.pending().get(k1) == "45")
+        assert served.runner.params.controller.k1 == 40.0  # a draft acts on nothing
+        assert client.value_of(k1) == "45"
+        wait_for(lambda: any(DRAFT_MARK in (g.props.get("label") or "") for g in client.find()))
+        client.submit(k1)  # Enter
+        wait_for(lambda: served.runner.params.controller.k1 == 45.0)
+        client.type(k1, "5000")
+        wait_for(lambda: any("refused" in m and "5000" in m for m in served.dashboard.messages))
+        wait_for(lambda: client.value_of(k1) == "45" and other.value_of(other_k1) == "45")
+        assert served.runner.params.controller.k1 == 45.0
+        for bad, why in (("abc", "is not a number"), ("", "empty")):
+            client.type(k1, bad)
+            wait_for(lambda why=why: any(why in m for m in served.dashboard.messages))
+            wait_for(lambda: client.value_of(k1) == "45")  # never left blank
+        w1 = client.one(hint_starts=f"controller.w1{TYPED}:").uuid
+        client.type(w1, "1e5")  # scientific notation
+        wait_for(lambda: served.runner.params.controller.w1 == 1e5)
+        wait_for(lambda: client.value_of(w1) == "100000")
+    finally:
+        other.close()
+
+
+def test_a_draft_is_committed_when_the_tab_does_something_else(served, client):
+    k1 = client.one(hint_starts=f"controller.k1{TYPED}:").uuid
+    client.set_value(k1, "52")
+    wait_for(lambda: served.dashboard.drafts.pending())
+    trails = client.one(label="trails").uuid
+    client.set_value(trails, False)  # another control: the field was left
+    wait_for(lambda: served.runner.params.controller.k1 == 52.0)
+    assert not served.dashboard.drafts.pending()
+
+
+def test_a_vector_typed_into_its_boxes_is_a_draft_too(served, client):
+    normal = client.one(hint_starts="planner.left.1.normal:").uuid
+    client.set_value(normal, [0.0, -0.2, 0.98])
+    wait_for(lambda: served.dashboard.drafts.pending())
+    assert served.runner.params.planner.left[1].normal == (0.0, -0.27, 0.963)
+    client.submit(normal)
+    wait_for(lambda: served.runner.params.planner.left[1].normal == (0.0, -0.2, 0.98))
 
 
 def test_dragging_an_impact_point_gizmo_changes_the_parameter_and_its_numbers(served, client):
@@ -133,7 +211,7 @@ def test_dragging_an_impact_point_gizmo_changes_the_parameter_and_its_numbers(se
     wait_for(lambda: tuple(client.scene[marker].get("position", ())) == pytest.approx(new_pos))
     # and the numbers move the gizmo
     pos_input = client.one(hint_starts="planner.left.1.position:")
-    client.set_value(pos_input.uuid, [0.5, 0.2, 0.5])
+    client.type(pos_input.uuid, [0.5, 0.2, 0.5])
     wait_for(lambda: served.runner.params.planner.left[1].position == (0.5, 0.2, 0.5))
     wait_for(
         lambda: tuple(client.scene[name].get("position", ())) == pytest.approx((0.5, 0.2, 0.5))
@@ -158,11 +236,15 @@ def test_the_scene_is_updated_while_someone_watches_and_never_past_its_cap(serve
 
 def test_the_live_plots_exist_and_fill(served, client):
     titles = {
-        "Hits and drops",
-        "Impact error [mm]",
-        "QP solve time [µs]",
+        "Hits, and drops (right axis)",
+        "Impact error per hit (ball vs plan)",
+        "Landing error per throw (arrival vs aim)",
+        "Blade position error (k₁ acts on it)",
+        "Blade normal error (k₁ normal acts on it)",
+        "Highest joint acceleration, jerk / limit",
+        "QP solve time (median of each sample)",
         "Manipulability √det(JJᵀ)",
-        "Slack norms",
+        "Slack norms ‖ν₁‖ (solid), ‖ν₂‖ (dashed)",
     }
 
     def charts():
@@ -171,15 +253,32 @@ def test_the_live_plots_exist_and_fill(served, client):
                 g.props.get("title"): g for g in client.gui.values() if g.type == "GuiUplotMessage"
             }
 
-    assert titles <= set(charts())
+    wait_for(lambda: titles <= set(charts()))  # each tab gets its own plots panel
+    for chart in charts().values():  # a unit on every axis, and room for the top tick
+        axes = chart.props["axes"]
+        assert all(axis.get("label") for axis in axes), chart.props["title"]
+        assert chart.props["padding"][0] > 0
 
     def filled(title):
         data = charts()[title].props.get("data")
         return data is not None and len(np.asarray(data[0])) >= 2
 
-    for title in titles - {"Impact error [mm]"}:
+    per_event = {"Impact error per hit (ball vs plan)", "Landing error per throw (arrival vs aim)"}
+    for title in titles - per_event:
         wait_for(lambda t=title: filled(t), timeout=15)
-    wait_for(lambda: filled("Impact error [mm]"), timeout=30)  # needs a few hits
+    qp = charts()["QP solve time (median of each sample)"].props["data"]
+    assert min(np.asarray(qp[1])) > 0.5  # no made-up sample before the first solve
+    manip = charts()["Manipulability √det(JJᵀ)"].props["data"]
+    assert min(np.asarray(manip[1])) > 0.0  # nor a zero before the controllers ran
+    wait_for(lambda: filled("Impact error per hit (ball vs plan)"), timeout=30)  # a few hits
+    wait_for(lambda: filled("Landing error per throw (arrival vs aim)"), timeout=30)
+    # a reset clears every chart, the per-hit ones too
+    client.click(client.one(label="Reset").uuid)
+    wait_for(
+        lambda: (
+            len(np.asarray(charts()["Impact error per hit (ball vs plan)"].props["data"][0])) < 2
+        )
+    )
 
 
 # -- run controls and status --------------------------------------------------------------------
@@ -224,6 +323,14 @@ def test_a_preset_round_trips_through_save_and_load(served, client, preset_dir):
     wait_for(lambda: served.runner.params.controller.k1 == 20.0)
     client.set_value(dropdown.uuid, "round_trip")
     client.click(client.one(label="Load").uuid)
+    # an unsaved change: Load asks before it throws it away
+    client.click(client.one(label="Keep my changes").uuid)
+    wait_for(
+        lambda: any("changes to `round_trip` are kept" in m for m in served.dashboard.messages)
+    )
+    assert served.runner.params.controller.k1 == 20.0
+    client.click(client.one(label="Load").uuid)
+    client.click(client.one(label="Discard and load").uuid)
     wait_for(lambda: served.runner.params == tuned)
     wait_for(lambda: client.value_of(k1.uuid) == 61.0)
 
@@ -373,3 +480,118 @@ def test_find_home_pose_sets_both_homes_through_the_runner(served, client):
     after = served.runner.params.robot
     assert after.left.home != before.left.home and after.right.home != before.right.home
     wait_for(lambda: "robot.left.home" in served.runner.status().pending_reset)
+
+
+# -- the tuning's state: changes, reset, undo ---------------------------------------------------
+
+
+def _label_of(client, uuid):
+    with client._lock:
+        return client.gui[uuid].props.get("label") or ""
+
+
+def test_a_change_is_marked_and_can_be_reset_undone_and_redone(served, client):
+    k1 = client.one(hint_starts=f"controller.k1{TYPED}:").uuid
+    assert not _label_of(client, k1).endswith(CHANGED_MARK)
+    client.type(k1, "55")
+    wait_for(lambda: served.runner.params.controller.k1 == 55.0)
+    wait_for(lambda: _label_of(client, k1).endswith(CHANGED_MARK))  # differs from the preset
+    reset = client.one(label="↺ k₁ (position) → 40")  # a reset of its own, to the preset's
+    wait_for(lambda: any("1 change" in (g.props.get("_markdown") or "") for g in client.find()))
+    client.click(reset.uuid)
+    wait_for(lambda: served.runner.params.controller.k1 == 40.0)
+    wait_for(lambda: not _label_of(client, k1).endswith(CHANGED_MARK))
+    wait_for(lambda: client.value_of(k1) == "40")
+    edits = client.one(label="edits").uuid
+    client.press(edits, "↶ Undo")  # the reset undone: 55 again
+    wait_for(lambda: served.runner.params.controller.k1 == 55.0)
+    client.press(edits, "↶ Undo")  # the typed value undone: 40
+    wait_for(lambda: served.runner.params.controller.k1 == 40.0)
+    client.press(edits, "↷ Redo")
+    wait_for(lambda: served.runner.params.controller.k1 == 55.0)
+    wait_for(lambda: client.value_of(k1) == "55")
+    client.type(client.one(hint_starts=f"controller.k2{TYPED}:").uuid, "25")
+    wait_for(lambda: served.runner.params.controller.k2 == 25.0)
+    client.press(edits, "Revert all")
+    wait_for(lambda: served.runner.params == served.dashboard.tuning.baseline)
+    client.press(edits, "↶ Undo")  # a revert is one step too
+    wait_for(lambda: served.runner.params.controller.k2 == 25.0)
+    assert served.runner.params.controller.k1 == 55.0
+
+
+def test_loading_a_preset_keeps_the_folders_and_proposes_its_name(served, client, preset_dir):
+    folders = dict(served.dashboard.controls.folders)
+    client.set_value(client.one(label="preset").uuid, "two_balls")
+    client.click(client.one(label="Load").uuid)
+    wait_for(lambda: served.runner.params.balls.count == 2)
+    assert served.dashboard.controls.folders == folders  # the same folders: opened stay open
+    wait_for(lambda: client.value_of(client.one(label="save as").uuid) == "two_balls")
+    assert served.dashboard.tuning.name == "two_balls" and not served.dashboard.tuning.dirty
+    # a tree of another shape adds and removes only what differs
+    data = json.loads((preset_dir / "two_balls.json").read_text())
+    data["planner"]["left"].append({"position": [0.75, 0.25, 0.45], "normal": [0, -0.27, 0.963]})
+    client.upload(client.one(label="Upload JSON").uuid, "four.json", json.dumps(data).encode())
+    wait_for(lambda: len(served.runner.params.planner.left) == 4)
+    kept = served.dashboard.controls.folders
+    assert all(kept[k] is v for k, v in folders.items())
+    assert "planner.left.3" in kept
+
+
+def test_every_bad_key_of_an_upload_is_named(served, client):
+    bad = {"controller": {"k1": 1e9, "w1": "x"}, "planner": {"alpha": 7}, "bogus": 1}
+    client.upload(client.one(label="Upload JSON").uuid, "bad.json", json.dumps(bad).encode())
+    wait_for(lambda: any("4 bad entries" in m for m in served.dashboard.messages))
+    message = next(m for m in served.dashboard.messages if "4 bad entries" in m)
+    for key in ("controller.k1", "controller.w1", "planner.alpha", "bogus"):
+        assert key in message
+
+
+# -- the buttons say what they did -------------------------------------------------------------
+
+
+def test_launch_drop_all_and_step_say_what_they_did(served, client):
+    wait_for(lambda: served.runner.snapshot().ball_active.any(), timeout=15)
+    balls = client.one(label="balls").uuid
+    client.press(balls, "Launch a ball")  # one ball configured, and it is in play
+    wait_for(lambda: any("nothing to launch" in m for m in served.dashboard.messages))
+    wait_for(lambda: served.runner.snapshot().hits >= 1, timeout=15)
+    client.press(balls, "Drop all")
+    wait_for(lambda: any("dropped 1 ball" in m for m in served.dashboard.messages))
+    snap = wait_for(lambda: (s := served.runner.snapshot()).drops >= 1 and s)
+    assert snap.consecutive == 0  # a drop ends the run of hits
+    client.click(client.one(label="Step").uuid)  # running: it pauses first, and says so
+    wait_for(
+        lambda: any("paused, then stepped 1 tick (1 ms)" in m for m in served.dashboard.messages)
+    )
+    assert served.runner.status().state == "paused"
+    wait_for(
+        lambda: any(
+            f"{served.runner.status().sim_time:.3f} s" in (g.props.get("_markdown") or "")
+            for g in client.find()
+        )
+    )
+
+
+# -- the replay --------------------------------------------------------------------------------
+
+
+def test_scrubbing_the_replay_pauses_and_shows_that_moment(served, client):
+    wait_for(lambda: served.runner.status().sim_time > 1.5, timeout=20)
+    timeline = client.one(label="replay t [s]").uuid
+    start, _ = served.dashboard.replay.span()
+    t = round(start + 0.5, 2)
+    client.set_value(timeline, t)
+    wait_for(lambda: served.runner.status().state == "paused")
+    wait_for(lambda: served.dashboard._replay_drawn == t)
+    frame = served.dashboard.replay.at(t)
+    shown = frame.balls[frame.active]
+    assert len(shown)
+    ball = "/balls/ball_0"
+    wait_for(
+        lambda: (
+            tuple(client.scene[ball].get("position", ()))
+            == pytest.approx(tuple(shown[0]), abs=1e-4)
+        )
+    )
+    client.press(client.one(label="jump").uuid, "Live")
+    wait_for(lambda: served.dashboard.replay_t is None)

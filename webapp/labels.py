@@ -23,7 +23,7 @@ BY_KEY: dict[str, str] = {
     "observer.alpha_plausible_max": "α plausible max",
     "observer.accel_noise": "process noise (accel.)",
     "observer.gate": "gate (Mahalanobis)",
-    "balls.count": "balls",
+    "balls.count": "number of balls",
     "robot.default_velocity_limit": "default velocity limit",
 }
 """labels of single keys (list indices written as 0)"""

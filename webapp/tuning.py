@@ -3,8 +3,8 @@ history of edits with undo and redo.
 
 The *baseline* is the preset last loaded (or saved, or uploaded). Each accepted tree that
 the runner reports (a field, a slider, a gizmo, Find home pose, a revert) is one step of
-the history, with the tree before and after it; steps of the same keys within
-:data:`MERGE_S` (a slider or gizmo being dragged) are one step. Undo puts the tree before
+the history, with the tree before and after it; a slider or gizmo dragged (edits of the
+same keys from it within :data:`MERGE_S` of each other) is one step. Undo puts the tree before
 the last step back, redo the one after; a new edit after an undo drops the steps that were
 undone. Loading a preset starts a new history. Undo, redo and the resets run in the edit
 worker, in order with every other edit (:class:`webapp.edits.Edits`).
@@ -28,7 +28,9 @@ from .edits import Edits
 from .entry import format_number, format_numbers
 
 MERGE_S = 1.5
-"""edits of the same keys closer together than this are one step of the history [s]"""
+"""drags of the same keys closer together than this are one step of the history [s]"""
+DRAGGED = ("slider", "gizmo")
+"""views whose edits come as a stream while the user drags"""
 HISTORY = 200
 """steps kept for undo"""
 RESET_BUTTONS = 12
@@ -55,6 +57,8 @@ class Step:
     keys: tuple[str, ...]
     at: float
     """when it was last extended (monotonic) [s]"""
+    view: str = ""
+    """which view asked ('slider', 'gizmo', 'field', ...; '' for a whole tree)"""
 
 
 class Tuning:
@@ -77,6 +81,7 @@ class Tuning:
         self._undo: list[Step] = []
         self._redo: list[Step] = []
         self._replaying = False
+        self._changed: tuple[Params, Params, list[str]] | None = None
         self._lock = threading.RLock()
         self.listeners: list[Callable[[], None]] = []
         """told when the changes or the history changed (any thread)"""
@@ -89,10 +94,19 @@ class Tuning:
         return self.runner.params != self.baseline
 
     def changed_keys(self) -> list[str]:
-        return changed_keys(self.baseline, self.runner.params)
+        params, baseline = self.runner.params, self.baseline
+        cached = self._changed
+        if cached is None or cached[0] is not params or cached[1] is not baseline:
+            cached = (params, baseline, changed_keys(baseline, params))
+            self._changed = cached
+        return list(cached[2])
 
     def changed(self, key: str, index: int | None = None) -> bool:
         """Whether ``key`` (element ``index`` of a list) differs from the baseline."""
+        if key not in self.changed_keys():
+            return False
+        if index is None:
+            return True
         try:
             now = get_value(self.runner.params, key)
         except Exception:
@@ -105,7 +119,7 @@ class Tuning:
             return now != then
         if not isinstance(now, tuple) or not isinstance(then, tuple) or len(now) != len(then):
             return True
-        return now[index] != then[index]
+        return index >= len(now) or now[index] != then[index]
 
     @property
     def can_undo(self) -> bool:
@@ -126,11 +140,14 @@ class Tuning:
                 return
             keys = tuple(changed_keys(before, params))
             now = time.monotonic()
+            origin = self.edits.origin
+            view = origin[1] if origin is not None else ""
             last = self._undo[-1] if self._undo else None
-            if last is not None and last.keys == keys and now - last.at < MERGE_S:
+            dragged = view in DRAGGED and last is not None and last.view == view
+            if dragged and last.keys == keys and now - last.at < MERGE_S:
                 last.after, last.at = params, now
             else:
-                self._undo.append(Step(before, params, keys, now))
+                self._undo.append(Step(before, params, keys, now, view))
                 del self._undo[:-HISTORY]
             self._redo.clear()
         self._notify()
