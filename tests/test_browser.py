@@ -12,7 +12,6 @@ import contextlib
 import http.server
 import io
 import os
-import re
 import shutil
 import threading
 import time
@@ -72,14 +71,64 @@ def _playwright():
     return executable, sync_playwright
 
 
-def _launch(p, executable: str, tmp_path: Path):
+def _launch(p, executable: str, tmp_path: Path, size: tuple[int, int] = (1280, 800)):
     return p.chromium.launch_persistent_context(
         str(tmp_path / "profile"),  # a fresh profile
         executable_path=executable,
         headless=True,
         args=CHROMIUM_FLAGS,
-        viewport={"width": 1280, "height": 800},
+        viewport={"width": size[0], "height": size[1]},
     )
+
+
+def _field(page, label: str):
+    """The input of the control whose label starts with ``label``."""
+    start = f"starts-with(normalize-space(), '{label}')"
+    return page.locator(f"xpath=//label[{start}]/ancestor::div[.//input][1]//input").first
+
+
+def _type(page, field, text: str) -> None:
+    """Type like a person (one key every 80 ms: viser's client sends at most one message per
+    50 ms and keeps only the latest), without pressing Enter."""
+    field.click()
+    field.press("Control+a")
+    field.press("Backspace")
+    field.press_sequentially(text, delay=80)
+    time.sleep(0.15)
+
+
+def _screen_points(page, points: dict[str, list[float]]) -> dict[str, list[float]]:
+    """Where world points (z up, metres) appear on the page (CSS px), through the browser's
+    own camera and the scene's root transform."""
+    return page.evaluate(
+        """(points) => {
+            const m = window.__viserMutable, cam = m.camera;
+            const rect = m.canvas.getBoundingClientRect();
+            cam.updateMatrixWorld();
+            const root = m.nodeRefFromName["/balls"];  // a frame at the world's origin
+            root.updateWorldMatrix(true, false);
+            const R = root.matrixWorld.elements;
+            const V = cam.matrixWorldInverse.elements, P = cam.projectionMatrix.elements;
+            const mul = (M, v) => [0, 1, 2, 3].map((r) =>
+                M[r] * v[0] + M[4 + r] * v[1] + M[8 + r] * v[2] + M[12 + r] * v[3]);
+            const out = {};
+            for (const [name, p] of Object.entries(points)) {
+                const c = mul(P, mul(V, mul(R, [p[0], p[1], p[2], 1])));
+                out[name] = [rect.left + (c[0] / c[3] + 1) / 2 * rect.width,
+                             rect.top + (1 - c[1] / c[3]) / 2 * rect.height];
+            }
+            return out;
+        }""",
+        points,
+    )
+
+
+def _close_webgl_note(page) -> None:
+    """Dismiss the client's "software WebGL" notice (it is true here, and covers the view)."""
+    note = page.locator(".mantine-Notification-root", has_text="Software WebGL")
+    with contextlib.suppress(Exception):
+        note.wait_for(timeout=5000)
+        note.locator("button").first.evaluate("b => b.click()")
 
 
 @contextlib.contextmanager
@@ -142,8 +191,8 @@ def test_the_dashboard_works_in_chromium(tmp_path):
 
             # a slider moves the engine's parameter
             page.get_by_role("tab", name="Tuning").click()
-            label = page.locator("label", has_text=re.compile(r"^k1$"))
-            slider = page.locator(f"[id='{label.get_attribute('for')}']")
+            uuid = served.dashboard.controls.controls["controller.k1"].slider._impl.uuid
+            slider = page.locator(f"[id='{uuid}']")
             thumb = slider.get_by_role("slider")
             assert float(thumb.get_attribute("aria-valuenow")) == 40.0
             box = thumb.bounding_box()
@@ -202,6 +251,124 @@ def test_the_dashboard_opens_with_its_token_in_chromium(tmp_path):
             wait_for(lambda: served.runner.status().state == "paused")
             page.reload()  # the cookie keeps it open
             page.get_by_role("button", name="Resume").wait_for(timeout=30_000)
+            assert served.guard.dropped == 0
+        finally:
+            context.close()
+
+
+def test_typing_a_value_acts_only_on_enter_and_it_can_be_reset_and_undone(tmp_path):
+    """The typing case of the issue: "45" never sets 4, "5000" is refused and leaves 45, "1e5"
+    is 100000, letters are refused; then a reset to the preset's value, and undo."""
+    executable, sync_playwright = _playwright()
+    with serving("one_ball") as served, sync_playwright() as p:
+        context = _launch(p, executable, tmp_path)
+        try:
+            page = context.new_page()
+            page.goto(served.url)
+            page.get_by_role("button", name="Pause").wait_for(timeout=30_000)
+            page.get_by_role("tab", name="Tuning").click()
+            k1 = _field(page, "k₁ (position)")
+            k1.wait_for(timeout=30_000)
+            runner = served.runner
+            # this test is about Enter and leaving the field: no commit after a pause (a slow
+            # machine can take seconds between two keys of a test)
+            served.dashboard.drafts.idle_s = 600.0
+            _type(page, k1, "4")
+            wait_for(lambda: served.dashboard.drafts.pending())
+            k1.press_sequentially("5", delay=80)
+            time.sleep(0.15)
+            wait_for(lambda: "45" in served.dashboard.drafts.pending().values())
+            assert runner.params.controller.k1 == 40.0  # typed, not applied
+            k1.press("Enter")
+            wait_for(lambda: runner.params.controller.k1 == 45.0)
+            _type(page, k1, "5000")
+            k1.press("Enter")
+            wait_for(lambda: k1.input_value() == "45")  # refused: the engine's value is back
+            assert runner.params.controller.k1 == 45.0
+            assert any("5000" in m and "maximum" in m for m in served.dashboard.messages)
+            _type(page, k1, "abc")
+            k1.press("Enter")
+            wait_for(lambda: k1.input_value() == "45")
+            w1 = _field(page, "w₁")
+            _type(page, w1, "1e5")
+            w1.press("Enter")
+            wait_for(lambda: runner.params.controller.w1 == 1e5)
+            wait_for(lambda: w1.input_value() == "100000")
+            # leaving the field (turning the 3D view) commits it too
+            _type(page, k1, "50")
+            box = page.locator("canvas").first.bounding_box()
+            page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+            page.mouse.down()
+            page.mouse.move(box["x"] + box["width"] / 2 + 40, box["y"] + box["height"] / 2, steps=4)
+            page.mouse.up()
+            wait_for(lambda: runner.params.controller.k1 == 50.0)
+            # the change is listed, with a reset to the preset's value
+            page.get_by_text("changed from the preset (2)").click()
+            page.get_by_role("button", name="↺ k₁ (position) → 40").click()
+            wait_for(lambda: runner.params.controller.k1 == 40.0)
+            wait_for(lambda: k1.input_value() == "40")
+            page.get_by_role("button", name="↶ Undo").click()  # the reset undone
+            wait_for(lambda: runner.params.controller.k1 == 50.0)
+            wait_for(lambda: k1.input_value() == "50")
+            assert served.guard.dropped == 0
+        finally:
+            context.close()
+
+
+def test_the_replay_slider_moves_the_balls_and_the_layout_fits_1280x720(tmp_path):
+    executable, sync_playwright = _playwright()
+    with serving("one_ball") as served, sync_playwright() as p:
+        context = _launch(p, executable, tmp_path, size=(1280, 720))
+        try:
+            page = context.new_page()
+            page.goto(served.url)
+            page.get_by_role("button", name="Pause").wait_for(timeout=30_000)
+            _close_webgl_note(page)
+            wait_for(lambda: served.runner.status().sim_time > 2.5, timeout=30)
+            page.get_by_role("button", name="Pause").click()
+            wait_for(lambda: served.runner.status().state == "paused")
+            time.sleep(0.5)
+            live = _ball_poses(page)
+            assert live
+            # scrub back: the balls are drawn where they were then
+            uuid = served.dashboard.timeline._impl.uuid
+            track = page.locator(f"[id='{uuid}']").bounding_box()
+            page.mouse.click(track["x"] + track["width"] * 0.3, track["y"] + track["height"] / 2)
+            wait_for(lambda: served.dashboard.replay_t is not None)
+            wait_for(lambda: _ball_poses(page) != live)
+            t = served.dashboard.replay_t
+            frame = served.dashboard.replay.at(t)
+            shown = _ball_poses(page)
+            first = frame.balls[np.flatnonzero(frame.active)[0]]
+            assert min(np.linalg.norm(np.subtract(v, first)) for v in shown.values()) < 1e-3
+            page.get_by_role("button", name="Live").click()
+            wait_for(lambda: _ball_poses(page) == live)
+            # at 1280×720: both rackets in the 3D view, beside the panels; the status whole
+            time.sleep(1.0)  # the camera framed for this window
+            arms = served.runner.snapshot().arms
+            rackets = _screen_points(
+                page,
+                {
+                    side: list(map(float, a.reference))
+                    for side, a in zip(("left", "right"), arms, strict=True)
+                },
+            )
+            canvas = page.locator("canvas").first.bounding_box()
+            status = page.get_by_text("sim time").first.bounding_box()
+            table = page.locator("table", has_text="sim time").first.bounding_box()
+            assert len(rackets) == 2
+            for x, y in rackets.values():
+                assert canvas["x"] + 10 < x < canvas["x"] + canvas["width"] - 10
+                assert canvas["y"] + 10 < y < canvas["y"] + canvas["height"] - 10
+            assert canvas["width"] >= 500  # the panels are docked beside the view, not over it
+            assert (
+                table["y"] + table["height"] <= 720 and status["x"] >= canvas["x"] + canvas["width"]
+            )
+            left, right = rackets["left"], rackets["right"]
+            assert left[0] < right[0]  # left on the left
+            shot = tmp_path / "dashboard_1280.png"
+            page.screenshot(path=str(shot))
+            assert shot.stat().st_size > 10_000
             assert served.guard.dropped == 0
         finally:
             context.close()

@@ -595,3 +595,11 @@ def test_scrubbing_the_replay_pauses_and_shows_that_moment(served, client):
     )
     client.press(client.one(label="jump").uuid, "Live")
     wait_for(lambda: served.dashboard.replay_t is None)
+
+
+def test_a_draft_left_alone_is_committed_after_a_pause(served, client):
+    served.dashboard.drafts.idle_s = 0.5
+    k2 = client.one(hint_starts=f"controller.k2{TYPED}:").uuid
+    client.set_value(k2, "2.5e1")
+    wait_for(lambda: served.runner.params.controller.k2 == 25.0)
+    wait_for(lambda: client.value_of(k2) == "25")

@@ -85,6 +85,9 @@ DEFAULT_ASPECT = 1.6
 CAMERA_FOV = 0.6
 """vertical field of view of the camera [rad]: narrow, so that the robot in front does not
 dwarf the pattern behind it"""
+CAMERA_SETTLE_S = 2.0
+"""camera messages this soon after the dashboard pointed the camera are its glide, not the
+user's moves [s]"""
 LAST_DROP_LEAD_S = 2.0
 """"Last drop" shows the replay from this long before the drop [s]"""
 STEP_WAIT_S = 3.0
@@ -178,6 +181,8 @@ class _Tab:
     """the canvas size the camera was last framed for"""
     pose: tuple[float, ...] | None = None
     """the camera pose last seen (a change means the user moved it)"""
+    framed_at: float = -math.inf
+    """when the camera was last pointed by the dashboard (it glides there for a moment)"""
 
 
 class Dashboard:
@@ -325,8 +330,9 @@ class Dashboard:
             pose = tuple(float(x) for x in (*camera.position, *camera.look_at))
         except Exception:
             return
-        if tab.pose is not None and np.max(np.abs(np.subtract(pose, tab.pose))) > 1e-4:
-            self.drafts.commit_client(tab.client)
+        moved = tab.pose is not None and np.max(np.abs(np.subtract(pose, tab.pose))) > 1e-4
+        if moved and time.monotonic() - tab.framed_at > CAMERA_SETTLE_S:
+            self.drafts.commit_client(tab.client)  # the user turned the view: they left the field
         tab.pose = pose
         if w <= 0 or h <= 0:
             return
@@ -362,7 +368,7 @@ class Dashboard:
             client.camera.position = tuple(position)
         if tab is not None:
             tab.framed_for = size
-            tab.pose = None
+            tab.framed_at = time.monotonic()
 
     # -- GUI -----------------------------------------------------------------------------------
 

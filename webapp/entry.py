@@ -28,7 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-IDLE_COMMIT_S = 3.0
+IDLE_COMMIT_S = 5.0
 """a draft is committed this long after its last keystroke [s]"""
 DRAFT_MARK = " ✎"
 """appended to the label of a field holding a draft"""
