@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import socket
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -15,7 +18,7 @@ from engine import presets
 from engine.files import example_robot_data_dir
 from engine.params import Params, get_value, leaves, loads, to_json
 from engine.rotations import quat_z_to
-from tests.conftest_web import free_port, serving, wait_for
+from tests.conftest_web import Client, free_port, serving, wait_for
 from webapp.app import MAX_FPS, check_port, serve
 from webapp.controls import (
     CHANGED_MARK,
@@ -28,6 +31,7 @@ from webapp.controls import (
     widget_kind,
 )
 from webapp.entry import DRAFT_MARK
+from webapp.replay import read_npz
 
 
 def _key_prefix(key: str, reset: bool) -> str:
@@ -603,3 +607,56 @@ def test_a_draft_left_alone_is_committed_after_a_pause(served, client):
     client.set_value(k2, "2.5e1")
     wait_for(lambda: served.runner.params.controller.k2 == 25.0)
     wait_for(lambda: client.value_of(k2) == "25")
+
+
+def test_an_exported_replay_opens_with_juggle_replay(served, client, tmp_path):
+    wait_for(lambda: served.runner.status().sim_time > 1.5, timeout=20)
+    client.click(client.one(label="Export replay (.npz)").uuid)
+    download = wait_for(lambda: next(iter(client.downloads.values()), None))
+    assert download["filename"].endswith(".npz")
+    wait_for(lambda: download["parts"] and sum(map(len, download["parts"].values())) > 1000)
+    time.sleep(0.5)  # every part
+    path = tmp_path / download["filename"]
+    path.write_bytes(b"".join(download["parts"][i] for i in sorted(download["parts"])))
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "engine.cli", "replay", str(path), "--port", str(port)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        for line in proc.stdout:
+            if "dashboard at" in line:
+                break
+        tab = Client(f"ws://127.0.0.1:{port}/")
+        try:
+            wait_for(lambda: tab.replayed)
+            _, frames = read_npz(path)
+
+            def status():
+                return " ".join(g.props.get("_markdown") or "" for g in tab.find())
+
+            wait_for(lambda: f"file {path.name}" in status(), timeout=20)
+            assert tab.one(label="Resume")  # the engine paused on the file's tuning
+            assert f"{len(frames)} frames" in status()
+            last = frames[-1]
+            # drawn as recorded: the ball in play where it was in the file's first frame shown
+            shown = frames[0] if last.counters[3] == frames[0].counters[3] else None
+            if shown is not None and shown.active.any():
+                i = int(np.flatnonzero(shown.active)[0])
+                wait_for(
+                    lambda: (
+                        tuple(tab.scene.get(f"/balls/ball_{i}", {}).get("position", ()))
+                        == pytest.approx(tuple(shown.balls[i]), abs=1e-4)
+                    )
+                )
+        finally:
+            tab.close()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=10)

@@ -437,7 +437,7 @@ class Dashboard:
             )
             replay_actions = gui.add_button_group(
                 "jump",
-                ("⏮ Last drop", "Live"),
+                ("« Last drop", "Live"),
                 hint="Last drop: 2 s before the most recent drop; Live: the engine's present",
             )
             export = gui.add_button(
@@ -896,11 +896,14 @@ class Dashboard:
         self.runner.pause()
         self.replay.load(frames, self.runner.params, snap.world_version)
         self._holding_file = name
-        self.replay_t = frames[0].t
-        self._show_timeline((frames[0].t, frames[-1].t), frames[0].t)
+        t_drop = self.replay.last_drop()
+        start = frames[0].t if t_drop is None else max(t_drop - LAST_DROP_LEAD_S, frames[0].t)
+        self.replay_t = start
+        self._show_timeline((frames[0].t, frames[-1].t), start)
+        at = "" if t_drop is None else f", shown from 2 s before its last drop ({t_drop:.2f} s)"
         self._report(
             None,
-            f"replay {name}: {len(frames)} frames, t = {frames[0].t:.2f}–{frames[-1].t:.2f} s; "
+            f"replay {name}: {len(frames)} frames, t = {frames[0].t:.2f}–{frames[-1].t:.2f} s{at}; "
             "drag the timeline. Resume runs the engine with this tuning from t = 0",
             False,
         )
