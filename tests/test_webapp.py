@@ -535,10 +535,9 @@ def test_loading_a_preset_keeps_the_folders_and_proposes_its_name(served, client
     data = json.loads((preset_dir / "two_balls.json").read_text())
     data["planner"]["left"].append({"position": [0.75, 0.25, 0.45], "normal": [0, -0.27, 0.963]})
     client.upload(client.one(label="Upload JSON").uuid, "four.json", json.dumps(data).encode())
-    wait_for(lambda: len(served.runner.params.planner.left) == 4)
+    wait_for(lambda: "planner.left.3" in served.dashboard.controls.folders)
     kept = served.dashboard.controls.folders
     assert all(kept[k] is v for k, v in folders.items())
-    assert "planner.left.3" in kept
 
 
 def test_every_bad_key_of_an_upload_is_named(served, client):

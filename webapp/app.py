@@ -85,6 +85,8 @@ DEFAULT_ASPECT = 1.6
 CAMERA_FOV = 0.6
 """vertical field of view of the camera [rad]: narrow, so that the robot in front does not
 dwarf the pattern behind it"""
+REFRAME_M = 0.1
+"""the cameras are pointed again when the pattern's box moves by more than this [m]"""
 CAMERA_SETTLE_S = 2.0
 """camera messages this soon after the dashboard pointed the camera are its glide, not the
 user's moves [s]"""
@@ -950,7 +952,10 @@ class Dashboard:
             self.controls.show(params)
             self.gizmos.show(params)
             box = pattern_box(params)
-            if not all(np.allclose(a, b, atol=0.02) for a, b in zip(box, self._box, strict=True)):
+            moved = not all(
+                np.allclose(a, b, atol=REFRAME_M) for a, b in zip(box, self._box, strict=True)
+            )
+            if moved:
                 self._box = box
                 for tab in list(self._tabs.values()):
                     self.frame(tab.client)

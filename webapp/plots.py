@@ -1,8 +1,8 @@
 """Live plots (viser's uPlot): what the controller does and how well.
 
-Hits with drops on their own axis; per hit, the impact error and the landing error of the
-throw; per arm, the blade's position and normal errors (what k₁ acts on), the highest joint
-acceleration and jerk as fractions of their limits, the QP solve time (median), the
+Hits with drops on their own axis; per arm, the blade's position and normal errors (what k₁
+acts on) and the highest joint acceleration and jerk as fractions of their limits; per throw
+the landing error, per hit the impact error; per arm the QP solve time (median), the
 manipulability and the slack norms. Every axis has its unit; everything starts again at a
 reset.
 
@@ -104,18 +104,6 @@ def chart_specs() -> dict[str, _Chart]:
             ),
             right_unit="drops",
         ),
-        "impact": _Chart(
-            "Impact error per hit (ball vs plan)",
-            "mm",
-            (_Series("impact error", "#7048e8", points=True),),
-            per_event=True,
-        ),
-        "landing": _Chart(
-            "Landing error per throw (arrival vs aim)",
-            "mm",
-            (_Series("landing error", "#1098ad", points=True),),
-            per_event=True,
-        ),
         "position": _Chart(
             "Blade position error (k₁ acts on it)",
             "mm",
@@ -135,6 +123,18 @@ def chart_specs() -> dict[str, _Chart]:
                 _Series("jerk left", LEFT_2, DASH),
                 _Series("jerk right", RIGHT_2, DASH),
             ),
+        ),
+        "landing": _Chart(
+            "Landing error per throw (arrival vs aim)",
+            "mm",
+            (_Series("landing error", "#1098ad", points=True),),
+            per_event=True,
+        ),
+        "impact": _Chart(
+            "Impact error per hit (ball vs plan)",
+            "mm",
+            (_Series("impact error", "#7048e8", points=True),),
+            per_event=True,
         ),
         "qp": _Chart(
             "QP solve time (median of each sample)",
@@ -196,7 +196,7 @@ class Plots:
                 },
                 legend=uplot.Legend(show=True),
                 axes=_axes(chart),
-                height=170,
+                height=160,
                 padding=(14, 8, 0, 0),
             )
         with self._lock:
