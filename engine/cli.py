@@ -5,6 +5,11 @@ juggle run [--preset NAME|PATH] [--balls N] [--duration S] [--seed K] [--noise S
 juggle serve [--preset NAME|PATH] [--host 127.0.0.1] [--port 8080]
 juggle presets list | show NAME | validate PATH
 juggle robot home PRESET [--write]
+juggle eval [--preset NAME|PATH] [--seeds K | --seed-list 1,2,5] [--duration S]
+            [--condition NAME ...] [--set k=v ...] [--jobs N] [--address RAY_ADDRESS] [--json]
+juggle tune --study NAME [--storage URL] [--param KEY[=LO:HI[:log]] ...] [--objective ...]
+            [--trials N] [--seeds K] [--duration S] [--condition ...] [--jobs N] [--address ...]
+            [--save-best PRESET] [--json]
 """
 
 from __future__ import annotations
@@ -33,6 +38,9 @@ def duration(text: str) -> float:
             f"{text!r}: the duration must be a number of seconds in (0, {MAX_DURATION_S:g}]"
         )
     return value
+
+
+duration_type = duration
 
 
 def _access(args: argparse.Namespace) -> FileAccess:
@@ -177,6 +185,113 @@ def cmd_robot(args: argparse.Namespace) -> int:
     return 0
 
 
+def seed_list(text: str) -> list[int]:
+    """``--seed-list 1,2,5``: distinct non-negative integers."""
+    try:
+        seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a list of integers") from None
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"{text!r}: distinct non-negative integers, e.g. 1,2,5")
+    return seeds
+
+
+def _seeds(args: argparse.Namespace) -> list[int] | None:
+    if args.seed_list is not None:
+        return args.seed_list
+    return list(range(args.seeds)) if args.seeds is not None else None
+
+
+def _print_eval(result: dict) -> None:
+    print(
+        f"{'seed':>5} {'condition':16} {'hits':>5} {'drops':>5} {'best run':>8} "
+        f"{'landing mm':>10} {'peak acc':>8} {'wall s':>7}"
+    )
+    for r in result["runs"]:
+        landing = (r.get("landing_error_mm") or {}).get("median")
+        acc = ((r.get("limits") or {}).get("acceleration") or {}).get("peak_ratio")
+        print(
+            f"{r['seed']:>5} {r['condition'][:16]:16} {r['hits']:>5} {r['drops']:>5} "
+            f"{r['max_consecutive_hits']:>8} {landing if landing is not None else '-':>10} "
+            f"{acc if acc is not None else '-':>8} {r['wall_time_s']:>7}"
+        )
+    for key, value in result["overall"].items():
+        print(f"{key:24s} {value}")
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from . import distributed, evaluate
+
+    args.preset = args.preset or presets.DEFAULT_PRESET
+    params = _tree(args)
+    conditions = [evaluate.resolve(c, params) for c in args.condition or ["nominal"]]
+    seeds = _seeds(args) or list(range(4))
+    tree = evaluate.tree_text(params)
+    specs = [
+        distributed.RunSpec(tree, seed, cond, args.duration, chunk_s=min(args.duration, 2.0))
+        for cond in conditions
+        for seed in seeds
+    ]
+    cluster = distributed.connect(address=args.address, jobs=args.jobs)
+    jobs = args.jobs or max(1, int(cluster["cpus"]))
+    bar = distributed.Bar("eval", enabled=not args.quiet)
+    result = distributed.evaluate(specs, jobs=jobs, allow_dirs=args.allow_dir or (), progress=bar)
+    result = {
+        "preset": args.preset,
+        "duration_s": args.duration,
+        "seeds": seeds,
+        "conditions": {c.name: c.spec() for c in conditions},
+        "ray": {**cluster, "jobs": jobs},
+        **result,
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        _print_eval(result)
+    return 0
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from . import tune
+
+    tree = None
+    if args.preset or args.set:
+        args.preset = args.preset or presets.DEFAULT_PRESET
+
+        def tree() -> Params:
+            return _tree(args)
+
+    result = tune.run_study_cli(args, tree)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:24s} {value}")
+    return 0
+
+
+def _add_eval_args(p: argparse.ArgumentParser, *, seeds: int | None, duration: float) -> None:
+    p.add_argument("--preset", default=None, help="preset NAME or PATH")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--seeds", type=int, default=seeds, help="seeds 0..K-1")
+    group.add_argument("--seed-list", type=seed_list, help="these seeds, e.g. 1,2,5")
+    p.add_argument("--duration", type=duration_type, default=duration, help="simulated s per run")
+    p.add_argument(
+        "--condition",
+        action="append",
+        metavar="NAME|A+B|NAME:key=lo:hi,...",
+        help="a condition (repeatable: runs are seeds × conditions); built in: nominal, noisy, "
+        "alpha_off, drag, launch_spread; A+B applies both; NAME:key=lo:hi,key=*lo:hi@ref,"
+        "key=value defines one",
+    )
+    p.add_argument("--set", action="append", metavar="dotted.key=value", help="set any parameter")
+    p.add_argument("--jobs", type=int, help="runs at once (a local Ray gets this many CPUs)")
+    p.add_argument("--address", help="join this Ray cluster (ray start --head) instead")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
+
+
 ALLOW_HELP = (
     "a directory robot descriptions (URDF, meshes) may be read from, besides the project "
     "(repeatable)"
@@ -234,6 +349,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     home.add_argument("--allow-dir", action="append", metavar="DIR", help=ALLOW_HELP)
     home.set_defaults(func=cmd_robot)
+
+    ev = sub.add_parser("eval", help="run a preset over seeds × conditions on Ray")
+    _add_eval_args(ev, seeds=None, duration=30.0)
+    ev.set_defaults(func=cmd_eval)
+
+    tu = sub.add_parser("tune", help="an Optuna study over keys of the tree, runs on Ray")
+    _add_eval_args(tu, seeds=None, duration=None)
+    from .tune import add_tune_args
+
+    add_tune_args(tu)
+    tu.set_defaults(func=cmd_tune)
     return parser
 
 

@@ -36,9 +36,11 @@ class Launch:
 
 
 class Launcher:
-    def __init__(self, params: Params) -> None:
+    def __init__(self, params: Params, rng: np.random.Generator | None = None) -> None:
         self.pending: dict[int, Launch] = {}
         self.launches = 0
+        self.rng = rng
+        """the simulation's seeded random numbers (the release spread draws from them)"""
         self.configure(params)
 
     def configure(self, params: Params) -> None:
@@ -65,9 +67,18 @@ class Launcher:
 
     def _release_point(self, ball: int, side: int) -> np.ndarray:
         """Above the racket's middle nominal point, where it waits: the first hit needs no
-        move, and sends the ball on to its own lane."""
+        move, and sends the ball on to its own lane. With ``balls.launch_spread_m`` > 0 the
+        point moves horizontally to a uniform random point of the disc of that radius."""
         middle = self.pattern.rest_point(side)[0]
-        return middle + np.array([0.0, 0.0, self.h])
+        point = middle + np.array([0.0, 0.0, self.h])
+        spread = self.params.balls.launch_spread_m
+        if spread > 0.0:
+            if self.rng is None:
+                raise RuntimeError("balls.launch_spread_m > 0 needs the simulation's rng")
+            radius = spread * math.sqrt(self.rng.random())
+            angle = 2.0 * math.pi * self.rng.random()
+            point[:2] += radius * np.array([math.cos(angle), math.sin(angle)])
+        return point
 
     def _schedule(self, ball: int, side: int, t_arrival: float) -> None:
         self.pending[ball] = Launch(

@@ -86,6 +86,7 @@ class Simulation:
         """Back to t = 0: arms at home, balls parked and scheduled, counters cleared."""
         self.rng = np.random.default_rng(self.seed)
         self.camera.rng = self.rng
+        self.launcher.rng = self.rng
         self.world.reset()
         self.camera.reset()
         self.observer.reset()

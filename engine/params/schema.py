@@ -342,6 +342,16 @@ class BallParams:
         lo=0.05,
         hi=2.0,
     )
+    launch_spread_m: float = param(
+        0.0,
+        "largest horizontal offset of a ball's release point from straight above the racket's "
+        "waiting point: each launch draws a point uniformly in the disc of this radius, from "
+        "the simulation's seeded random numbers (0: no offset, nothing drawn)",
+        unit="m",
+        lo=0.0,
+        hi=0.1,
+        step=0.001,
+    )
     first_arrival_s: float = param(
         0.6, "time of the first ball's first impact after a reset", unit="s", lo=0.35, hi=5.0
     )
@@ -870,6 +880,42 @@ class MetricsParams:
     )
 
 
+MAX_OBJECTIVES = 8
+"""most objective values a preset's meta section records"""
+
+
+@dataclass(frozen=True)
+class PresetMeta:
+    """Where a preset came from: filled in by ``juggle tune --save-best`` (and the dashboard's
+    Studies tab) with the study and trial that found it; empty in a hand-made preset. The
+    engine does not read it."""
+
+    study: str = param("", "the Optuna study that found this tuning ('' if none)")
+    trial: int = param(-1, "that study's trial number (-1 if none)", lo=-1)
+    objectives: tuple[float, ...] = param(
+        (),
+        "the trial's objective values, in the order of objective_names",
+        max_length=MAX_OBJECTIVES,
+    )
+    objective_names: tuple[str, ...] = param(
+        (), "what each objective value measures (juggle tune --objective)", max_length=8
+    )
+    date: str = param("", "when the preset was written (ISO 8601, UTC)")
+    conditions: str = param(
+        "",
+        "evaluation conditions this preset defines for juggle eval and tune, in the syntax of "
+        "--condition (NAME:key=lo:hi,key=value), several separated by ';'",
+    )
+
+    def check(self, key: str) -> None:
+        if len(self.objectives) != len(self.objective_names) and self.objective_names:
+            raise ParamError(
+                f"{key}.objective_names",
+                f"names {len(self.objective_names)} objectives but objectives has "
+                f"{len(self.objectives)} values",
+            )
+
+
 @dataclass(frozen=True)
 class Params:
     """The whole tunable state of a simulation."""
@@ -882,6 +928,7 @@ class Params:
     planner: PlannerParams = section(PlannerParams, "impact planner")
     controller: ControllerParams = section(ControllerParams, "per-arm QP controller")
     metrics: MetricsParams = section(MetricsParams, "counting hits")
+    meta: PresetMeta = section(PresetMeta, "where the preset came from (a tuning study)")
 
     def check(self, key: str) -> None:
         pp = self.planner
