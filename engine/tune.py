@@ -616,7 +616,8 @@ def run_study_cli(args: argparse.Namespace, tree: Callable[[], Params] | None) -
         allow_dirs=args.allow_dir or (),
         progress=bar,
     )
-    bar(1.0, _progress_text(study, result, args.trials))
+    counts = {k: result[k] for k in ("complete", "pruned", "failed")}
+    bar(1.0, _progress_text(study, counts, args.trials))
     trials = study.get_trials(deepcopy=False)
     out: dict[str, Any] = {
         "study": args.study,

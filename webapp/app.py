@@ -42,6 +42,7 @@ from .guard import install as install_guard
 from .home import add_home_button
 from .plots import Plots
 from .scene import SHADOWS, ImpactGizmos, SceneView
+from .studies import StudiesTab
 
 SNAPSHOT_HZ = 45.0
 """snapshots the engine takes per second (each is drawn once)"""
@@ -171,6 +172,15 @@ class Dashboard:
         self.controls.build(runner.params)
         with tabs.add_tab("Presets", viser.Icon.FILE_DOWNLOAD):
             self._build_presets(preset)
+        with tabs.add_tab("Studies", viser.Icon.CHART_DOTS):
+            self.studies = StudiesTab(
+                server,
+                runner,
+                self.edits,
+                self._report,
+                preset_dir=self.preset_dir,
+                preset_list=self.preset_list,
+            )
         self.plot_panel = gui.add_panel()
         with self.plot_panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plots = Plots(server)
@@ -424,6 +434,7 @@ class Dashboard:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
+        self.studies.stop()
         self.edits.stop()
 
     def _loop(self) -> None:
