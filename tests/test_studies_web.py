@@ -55,9 +55,9 @@ def test_the_studies_tab_loads_and_saves_a_trial(study_dir):
     with serving("one_ball", preset_dir=study_dir) as served:
         client = served.client()
         try:
-            study = client.one(label="study")
+            study = client.one(label="watched study")
             wait_for(lambda: "webstudy" in client.value_of(study.uuid))
-            trial = client.one(label="trial")
+            trial = client.one(label="chosen trial")
             wait_for(lambda: any(o.startswith("#1 ") for o in trial.props["options"]))
             # the best trial (#1, 7 hits) is chosen first; pick the baseline and back
             client.set_value(trial.uuid, _option(trial, "#0 "))
@@ -71,7 +71,7 @@ def test_the_studies_tab_loads_and_saves_a_trial(study_dir):
             table = client.find(label=None)
             assert any("0.07" in (g.props.get("_markdown") or "") for g in table)
             # save it as a preset: it validates and carries the trial in its meta
-            client.set_value(client.one(label="save as").uuid, "from_trial")
+            client.set_value(client.one(label="save trial as").uuid, "from_trial")
             client.click(client.one(label="Save trial as preset").uuid)
             path = study_dir / "from_trial.json"
             wait_for(path.exists)
@@ -87,8 +87,8 @@ def test_the_studies_tab_evaluates_the_live_tuning_on_ray(study_dir, local_ray):
     with serving("one_ball", preset_dir=study_dir) as served:
         client = served.client()
         try:
-            client.set_value(client.one(label="seeds").uuid, 2)
-            client.set_value(client.one(label="duration").uuid, 1.0)
+            client.set_value(client.one(label="eval seeds").uuid, 2)
+            client.set_value(client.one(label="eval duration").uuid, 1.0)
             t0 = served.runner.status().sim_time
             client.click(client.one(label="Evaluate").uuid)
             tab = served.dashboard.studies

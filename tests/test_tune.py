@@ -32,7 +32,7 @@ def _main(capsys, *args: str) -> dict:
 def test_eval_has_the_numbers_of_juggle_run_for_each_seed_and_condition(local_ray, capsys):
     out = _main(
         capsys,
-        *("eval", "--seeds", "2", "--duration", "2", "--jobs", "2", "--json", "--quiet"),
+        *("eval", "--seeds", "2", "--duration", "1.5", "--jobs", "2", "--json", "--quiet"),
         *("--condition", "nominal", "--condition", "noisy+alpha_off"),
     )
     assert len(out["runs"]) == 4
@@ -45,7 +45,7 @@ def test_eval_has_the_numbers_of_juggle_run_for_each_seed_and_condition(local_ra
     assert {r["worker"]["node"] for r in out["runs"]} <= set(out["ray"]["nodes"])
     for r in out["runs"]:
         sets = [a for s in r["set"] for a in ("--set", s)]
-        args = ["--seed", str(r["seed"]), "--duration", "2", "--json", "--quiet"]
+        args = ["--seed", str(r["seed"]), "--duration", "1.5", "--json", "--quiet"]
         alone = json.loads(juggle("run", *args, *sets).stdout)
         for key in COMPARED:
             assert r[key] == alone[key], (r["seed"], r["condition"], key)
@@ -60,7 +60,7 @@ def test_eval_has_the_numbers_of_juggle_run_for_each_seed_and_condition(local_ra
 def _tune_args(storage: str, *extra: str) -> list[str]:
     return [
         *("tune", "--study", "tiny", "--storage", storage, "--trials", "3"),
-        *("--seeds", "2", "--duration", "2", "--jobs", "2", "--json", "--quiet"),
+        *("--seeds", "2", "--duration", "1.5", "--jobs", "2", "--json", "--quiet"),
         *("--param", "controller.k1=20:60", "--param", "planner.swing_time_s"),
         *extra,
     ]
@@ -108,7 +108,7 @@ def test_a_trial_that_drops_every_ball_is_pruned_before_its_end(local_ray, tmp_p
             "tree": to_json(base),
             "params": ["world.drop_height_m=0.1:1.5"],
             "seeds": [0, 1],
-            "duration": 3.0,
+            "duration": 2.0,
             "report_every": 0.5,
         },
     )
@@ -119,7 +119,7 @@ def test_a_trial_that_drops_every_ball_is_pruned_before_its_end(local_ray, tmp_p
     assert result["complete"] == 2 and result["pruned"] == 1
     pruned = study.trials[2]
     assert pruned.state.name == "PRUNED"
-    assert pruned.user_attrs["pruned_at_s"] < 3.0
+    assert pruned.user_attrs["pruned_at_s"] < 2.0
     assert study.trials[0].values[0] > 0
 
 

@@ -89,16 +89,16 @@ class StudiesTab:
         """the last evaluation's result (tests)"""
         gui = server.gui
         self.study_list = gui.add_dropdown(
-            "study", (NONE,), hint="studies in studies/*.db (juggle tune --study NAME)"
+            "watched study", (NONE,), hint="studies in studies/*.db (juggle tune --study NAME)"
         )
         refresh = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
         self.summary = gui.add_markdown("")
-        self.trial_list = gui.add_dropdown("trial", (NONE,), hint="a trial of the study")
+        self.trial_list = gui.add_dropdown("chosen trial", (NONE,), hint="a trial of the study")
         load = gui.add_button(
             "Load trial", icon=viser.Icon.FOLDER_OPEN, hint="into the live engine, and reset"
         )
         self.save_name = gui.add_text(
-            "save as", "tuned", hint="NAME → presets/NAME.json, with the trial in its meta"
+            "save trial as", "tuned", hint="NAME → presets/NAME.json, with the trial in its meta"
         )
         save = gui.add_button("Save trial as preset", icon=viser.Icon.DEVICE_FLOPPY)
         with gui.add_folder("Objective by trial"):
@@ -147,12 +147,12 @@ class StudiesTab:
         with gui.add_folder("Trials"):
             self.table = gui.add_markdown("")
         with gui.add_folder("Evaluate the current tuning"):
-            self.eval_seeds = gui.add_number("seeds", 4, min=1, max=32, step=1)
+            self.eval_seeds = gui.add_number("eval seeds", 4, min=1, max=32, step=1)
             self.eval_duration = gui.add_number(
-                "duration", 10.0, min=1.0, max=120.0, step=1.0, hint="simulated s per run"
+                "eval duration", 10.0, min=1.0, max=120.0, step=1.0, hint="simulated s per run"
             )
             self.eval_condition = gui.add_dropdown(
-                "condition", EVAL_CONDITIONS, initial_value="nominal"
+                "eval condition", EVAL_CONDITIONS, initial_value="nominal"
             )
             run_eval = gui.add_button(
                 "Evaluate",
