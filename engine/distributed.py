@@ -253,18 +253,16 @@ class Bar:
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
         self.t0 = time.perf_counter()
-        self._last = -1
-        self._ended = False
+        self._last: tuple[int, str] | None = None
 
     def __call__(self, fraction: float, text: str = "") -> None:
         if not self.enabled:
             return
         pct = int(max(0.0, min(fraction, 1.0)) * 100)
-        step = pct if self.tty else pct // 10
-        if step == self._last and (fraction < 1.0 or self._ended):
+        step = (pct if self.tty else pct // 10, text if fraction >= 1.0 else "")
+        if step == self._last:
             return
         self._last = step
-        self._ended = fraction >= 1.0
         width = 30
         filled = int(width * pct / 100)
         wall = time.perf_counter() - self.t0

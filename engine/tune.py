@@ -54,7 +54,9 @@ DEFAULT_KEYS = (
     "planner.freeze_time_s",
     "planner.timing_margin_s",
 )
-DEFAULT_OBJECTIVES = ("hits",)
+DEFAULT_OBJECTIVES = ("max_consecutive_hits",)
+"""the longest run of hits without a drop: it equals the hits of a run without a drop, and a
+drop halves it where the hits hardly change (a dropped ball is back within seconds)"""
 DEFAULT_SEEDS = 2
 DEFAULT_DURATION_S = 20.0
 DEFAULT_TRIALS = 10
@@ -566,7 +568,7 @@ def add_tune_args(p: argparse.ArgumentParser) -> None:
         "--objective",
         action="append",
         choices=tuple(evaluate.OBJECTIVES),
-        help="what to optimise (repeatable; several: a Pareto front); default hits",
+        help="what to optimise (repeatable; several: a Pareto front); default max_consecutive_hits",
     )
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help="trials to add")
     p.add_argument(

@@ -85,7 +85,7 @@ def test_a_tiny_study_resumes_and_saves_a_preset_that_validates(
     best = again["best"]
     assert preset.meta.study == "tiny" and preset.meta.trial == best["number"]
     assert list(preset.meta.objectives) == best["values"]
-    assert preset.meta.objective_names == ("hits",) and preset.meta.date
+    assert preset.meta.objective_names == ("max_consecutive_hits",) and preset.meta.date
     assert preset.controller.k1 == best["params"]["controller.k1"]
     r = juggle("presets", "validate", str(saved))
     assert "valid" in r.stdout
