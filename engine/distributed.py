@@ -48,11 +48,20 @@ def ray_module() -> Any:
     return ray
 
 
-def connect(*, address: str | None = None, jobs: int | None = None) -> dict:
-    """Start a local Ray with ``jobs`` CPUs (default: this machine's), or join the cluster at
-    ``address``; nothing if this process is connected already. Returns what it joined."""
+WORKER_NICENESS = 0
+"""niceness of a local Ray's workers started by the command line: as ``juggle run``'s (Ray's
+own default is 15, which starves them on a machine shared with other work)"""
+
+
+def connect(
+    *, address: str | None = None, jobs: int | None = None, niceness: int = WORKER_NICENESS
+) -> dict:
+    """Start a local Ray with ``jobs`` CPUs (default: this machine's) whose workers run at
+    ``niceness``, or join the cluster at ``address`` (its workers run as it was started);
+    nothing if this process is connected already. Returns what it joined."""
     ray = ray_module()
     if not ray.is_initialized():
+        os.environ["RAY_worker_niceness"] = str(niceness)
         if address:
             try:
                 ray.init(address=address, log_to_driver=False)
@@ -80,12 +89,7 @@ def _task(ray: Any) -> Any:
     if _REMOTE is None:
 
         @ray.remote(num_cpus=1, max_retries=0)
-        def run_remote(spec: RunSpec, allow_dirs: tuple[str, ...], nice: int) -> Iterator[dict]:
-            if nice:
-                try:
-                    os.nice(nice)  # the live engine of a dashboard keeps its core first
-                except OSError:
-                    pass
+        def run_remote(spec: RunSpec, allow_dirs: tuple[str, ...]) -> Iterator[dict]:
             ctx = ray.get_runtime_context()
             worker = {"node": ctx.get_node_id(), "pid": os.getpid()}
             access = FileAccess.with_dirs(list(allow_dirs)) if allow_dirs else None
@@ -127,12 +131,11 @@ class Scheduler:
     """Submits runs as Ray tasks, at most ``jobs`` at a time, and hands back their summaries
     as they arrive (:meth:`poll`). One thread drives it."""
 
-    def __init__(self, *, jobs: int, allow_dirs: Sequence[str] = (), nice: int = 0) -> None:
+    def __init__(self, *, jobs: int, allow_dirs: Sequence[str] = ()) -> None:
         self.ray = ray_module()
         self.remote = _task(self.ray)
         self.jobs = max(1, jobs)
         self.allow_dirs = tuple(allow_dirs)
-        self.nice = nice
         self.queue: list[Job] = []
         self.running: dict[Any, Job] = {}
         """generator → job"""
@@ -155,7 +158,7 @@ class Scheduler:
     def _start(self) -> None:
         while self.queue and len(self.running) < self.jobs:
             job = self.queue.pop(0)
-            job.gen = self.remote.remote(job.spec, self.allow_dirs, self.nice)
+            job.gen = self.remote.remote(job.spec, self.allow_dirs)
             self.running[job.gen] = job
 
     def cancel(self, jobs: Sequence[Job]) -> None:
@@ -210,14 +213,13 @@ def evaluate(
     *,
     jobs: int,
     allow_dirs: Sequence[str] = (),
-    nice: int = 0,
     progress: Callable[[float, str], None] | None = None,
     stop: Callable[[], bool] | None = None,
 ) -> dict:
     """Run every spec on Ray (connected already, :func:`connect`); the runs' rows in the
     order of ``specs`` and the overall numbers (:func:`engine.evaluate.aggregate`)."""
     t0 = time.perf_counter()
-    sched = Scheduler(jobs=jobs, allow_dirs=allow_dirs, nice=nice)
+    sched = Scheduler(jobs=jobs, allow_dirs=allow_dirs)
     jobs_ = [sched.submit(i, s) for i, s in enumerate(specs)]
     total_sim = sum(s.duration for s in specs) or 1.0
     while any(not j.done for j in jobs_):

@@ -306,13 +306,17 @@ def open_study(name: str, storage: str, wanted: dict[str, Any]) -> tuple[Any, Co
     )
     config.condition_objects()  # every condition must resolve now
     directions = [evaluate.objective(o).direction for o in objectives]
-    study = optuna.create_study(
-        study_name=name,
-        storage=storage,
-        directions=directions,
-        sampler=_sampler(config),
-        pruner=_pruner(config),
-    )
+    try:
+        study = optuna.create_study(
+            study_name=name,
+            storage=storage,
+            directions=directions,
+            sampler=_sampler(config),
+            pruner=_pruner(config),
+        )
+    except optuna.exceptions.DuplicatedStudyError:  # another machine created it just now
+        time.sleep(1.0)  # let it store the configuration
+        return open_study(name, storage, wanted)
     study.set_user_attr(CONFIG_ATTR, config.to_json())
     base = config.base
     start = {}
@@ -358,7 +362,6 @@ def run_trials(
     trials: int,
     jobs: int,
     allow_dirs: Sequence[str] = (),
-    nice: int = 0,
     progress: Callable[[float, str], None] | None = None,
     stop: Callable[[], bool] | None = None,
 ) -> dict:
@@ -373,7 +376,7 @@ def run_trials(
     objectives = config.objective_objects()
     single = len(objectives) == 1
     per_trial = len(config.seeds) * len(conditions)
-    sched = Scheduler(jobs=jobs, allow_dirs=allow_dirs, nice=nice)
+    sched = Scheduler(jobs=jobs, allow_dirs=allow_dirs)
     active: dict[int, _TrialRun] = {}
     counts = {"complete": 0, "pruned": 0, "failed": 0}
     numbers: list[int] = []

@@ -8,8 +8,8 @@ the table, the objective by trial, the Pareto front and the parameter importance
 default evaluator) when something changed; loading and saving go through the dashboard's edit
 worker (:class:`webapp.edits.Edits`), a load through the runner's ``set_params`` and a reset
 like a preset's; an evaluation runs in its own thread, its runs on a local Ray (started in
-this process, ``EVAL_CPUS`` CPUs so that one core stays with the live engine, workers
-at a lower priority) or the one this process is connected to already.
+this process, ``EVAL_CPUS`` CPUs so that one core stays with the live engine, its workers
+at niceness ``EVAL_NICENESS``) or the one this process is connected to already.
 """
 
 from __future__ import annotations
@@ -38,8 +38,9 @@ NONE = "(none)"
 EVAL_CONDITIONS = ("nominal", "noisy", "alpha_off", "drag", "launch_spread", "noisy+alpha_off")
 EVAL_CPUS = max(1, (os.cpu_count() or 2) - 1)
 """CPUs of the local Ray the dashboard starts for evaluations"""
-EVAL_NICE = 10
-"""evaluation workers run at this niceness: the live engine keeps its core first"""
+EVAL_NICENESS = 15
+"""the dashboard's local Ray runs its workers at this niceness (Ray's default): the live
+engine keeps its core first"""
 
 
 def _fmt(x: Any) -> str:
@@ -246,7 +247,7 @@ class StudiesTab:
         def work() -> None:
             try:
                 self.eval_status.content = "starting Ray workers …"
-                cluster = distributed.connect(jobs=EVAL_CPUS)
+                cluster = distributed.connect(jobs=EVAL_CPUS, niceness=EVAL_NICENESS)
                 jobs = max(1, int(cluster["cpus"]))
                 cond = evaluate.resolve(condition, params)
                 tree = evaluate.tree_text(params)
@@ -258,7 +259,7 @@ class StudiesTab:
                 def progress(fraction: float, text: str) -> None:
                     self.eval_status.content = f"evaluating: {fraction * 100:.0f} % ({text})"
 
-                result = distributed.evaluate(specs, jobs=jobs, nice=EVAL_NICE, progress=progress)
+                result = distributed.evaluate(specs, jobs=jobs, progress=progress)
                 self.last_eval = result
                 self._show_eval(result, condition, duration)
                 self.report(client, f"evaluation done: {len(specs)} runs", False)
