@@ -3,6 +3,7 @@ and one real Ray head started with ``ray start --head``. Runs are a few simulate
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -124,18 +125,27 @@ def test_a_trial_that_drops_every_ball_is_pruned_before_its_end(local_ray, tmp_p
 
 
 def _ray_processes(marker: str) -> list[int]:
-    """Processes whose command line names ``marker`` (this test's own Ray temp dir)."""
-    out = []
+    """Processes whose command line names ``marker`` (this test's own Ray temp dir), and
+    their descendants (the head's agents and workers)."""
+    found, parent = set(), {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         try:
             cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            stat = (entry / "stat").read_text()
         except OSError:
             continue
-        if marker in cmdline and int(entry.name) != os.getpid():
-            out.append(int(entry.name))
-    return out
+        pid = int(entry.name)
+        parent[pid] = int(stat.rsplit(")", 1)[1].split()[1])
+        if marker in cmdline and pid != os.getpid():
+            found.add(pid)
+    grew = True
+    while grew:
+        more = {pid for pid, ppid in parent.items() if ppid in found} - found
+        found |= more
+        grew = bool(more)
+    return sorted(found)
 
 
 @pytest.fixture
@@ -155,15 +165,14 @@ def ray_head():
     finally:
         pids = _ray_processes(temp)
         for pid in pids:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-        deadline = time.monotonic() + 15
+        deadline = time.monotonic() + 5
         while _ray_processes(temp) and time.monotonic() < deadline:
             time.sleep(0.2)
         for pid in _ray_processes(temp):
-            os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_eval_runs_its_tasks_on_a_ray_cluster_given_by_address(ray_head):
