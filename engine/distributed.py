@@ -169,7 +169,7 @@ class Scheduler:
             if job.gen is not None and job.gen in self.running:
                 del self.running[job.gen]
                 try:
-                    self.ray.cancel(job.gen, force=True)
+                    self.ray.cancel(job.gen)  # a KeyboardInterrupt in the task: the worker stays
                 except Exception:  # already finished
                     pass
             job.done = True

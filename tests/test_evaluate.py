@@ -143,3 +143,31 @@ def test_the_meta_section_is_part_of_a_preset():
     data["meta"]["objective_names"] = ["hits"]
     with pytest.raises(ParamError, match=r"meta\.objective_names"):
         loads(json.dumps(data))
+
+
+def test_a_search_range_comes_from_the_tree_unless_given():
+    from engine import tune
+
+    k1 = tune.parse_param("controller.k1")
+    assert (k1.lo, k1.hi, k1.log) == (0.0, 200.0, False)
+    w1 = tune.parse_param("controller.w1")  # 0.001 … 1e6 spans decades: a log scale
+    assert (w1.lo, w1.hi, w1.log) == (0.001, 1e6, True)
+    assert tune.parse_param("controller.k1=20:60:log").log
+    assert tune.parse_param("observer.confirm_detections").integer
+    assert tune.parse_param("planner.normal_law").choices == ("exact", "eq4")
+    weight = tune.parse_param("controller.joint_weights.3")
+    assert (weight.lo, weight.hi, weight.log) == (1e-6, 10.0, True)
+    for bad, word in [
+        ("controller.k1=20:300", "range"),
+        ("controller.k1=60:20", "LO < HI"),
+        ("controller.nope", "no key"),
+        ("robot.left.urdf", "without choices"),
+        ("controller.k1=0:50:log", "LO > 0"),
+    ]:
+        with pytest.raises(ParamError, match=word):
+            tune.parse_param(bad)
+    # a trial's values make a validated tree; one the tree refuses raises
+    tree = tune.trial_tree(Params(), {"controller.k1": 55.0, "planner.normal_law": "eq4"})
+    assert tree.controller.k1 == 55.0 and tree.planner.normal_law == "eq4"
+    with pytest.raises(ParamError, match="racket_speed_limit"):
+        tune.trial_tree(Params(), {"planner.racket_speed_limit": 5.0})
