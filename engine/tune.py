@@ -172,6 +172,17 @@ def check_study_name(name: str) -> None:
         )
 
 
+_STORAGES: dict[str, Any] = {}
+
+
+def storage_for(url: str) -> Any:
+    """One Optuna storage object per URL for this process (a new one costs an engine, its
+    connections and a schema check: a tenth of a second and more)."""
+    if url not in _STORAGES:
+        _STORAGES[url] = _optuna().storages.RDBStorage(url)
+    return _STORAGES[url]
+
+
 def list_studies(directory: Path | None = None) -> list[tuple[str, str]]:
     """(study name, storage URL) of every study in the default storages of ``directory``."""
     optuna = _optuna()
@@ -180,7 +191,7 @@ def list_studies(directory: Path | None = None) -> list[tuple[str, str]]:
     for path in sorted(Path(directory).glob("*.db")):
         url = f"sqlite:///{path.resolve()}"
         try:
-            names = optuna.study.get_all_study_names(storage=url)
+            names = optuna.study.get_all_study_names(storage=storage_for(url))
         except Exception:  # not an Optuna file
             continue
         out.extend((n, url) for n in names)
@@ -246,12 +257,13 @@ def _pruner(config: Config) -> Any:
     )
 
 
-def load_study(name: str, storage: str) -> tuple[Any, Config]:
+def load_study(name: str, storage: str) -> tuple[Any, Config]:  # storage: a URL
     """An existing study of ours and its configuration."""
     optuna = _optuna()
-    summaries = {s.study_name for s in optuna.study.get_all_study_summaries(storage)}
-    if name not in summaries:
-        raise ParamError("--study", f"no study {name!r} in {storage}")
+    url = storage
+    storage = storage_for(url)
+    if name not in optuna.study.get_all_study_names(storage):
+        raise ParamError("--study", f"no study {name!r} in {url}")
     probe = optuna.load_study(study_name=name, storage=storage)
     data = probe.user_attrs.get(CONFIG_ATTR)
     if not isinstance(data, dict):
@@ -268,7 +280,7 @@ def open_study(name: str, storage: str, wanted: dict[str, Any]) -> tuple[Any, Co
     it from ``wanted`` (None: the default). Returns (study, config, created)."""
     optuna = _optuna()
     check_study_name(name)
-    existing = {s.study_name for s in optuna.study.get_all_study_summaries(storage)}
+    existing = set(optuna.study.get_all_study_names(storage_for(storage)))
     if name in existing:
         study, config = load_study(name, storage)
         stored = config.to_json()
@@ -309,7 +321,7 @@ def open_study(name: str, storage: str, wanted: dict[str, Any]) -> tuple[Any, Co
     try:
         study = optuna.create_study(
             study_name=name,
-            storage=storage,
+            storage=storage_for(storage),
             directions=directions,
             sampler=_sampler(config),
             pruner=_pruner(config),
