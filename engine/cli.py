@@ -40,9 +40,6 @@ def duration(text: str) -> float:
     return value
 
 
-duration_type = duration
-
-
 def _access(args: argparse.Namespace) -> FileAccess:
     return FileAccess.with_dirs(getattr(args, "allow_dir", None))
 
@@ -185,6 +182,17 @@ def cmd_robot(args: argparse.Namespace) -> int:
     return 0
 
 
+def positive(text: str) -> int:
+    """``--seeds``, ``--jobs``, ``--trials``: a whole number ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: at least 1")
+    return value
+
+
 def seed_list(text: str) -> list[int]:
     """``--seed-list 1,2,5``: distinct non-negative integers."""
     try:
@@ -235,7 +243,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
     cluster = distributed.connect(address=args.address, jobs=args.jobs)
     jobs = args.jobs or max(1, int(cluster["cpus"]))
     bar = distributed.Bar("eval", enabled=not args.quiet)
-    result = distributed.evaluate(specs, jobs=jobs, allow_dirs=args.allow_dir or (), progress=bar)
+    try:
+        result = distributed.evaluate(
+            specs, jobs=jobs, allow_dirs=args.allow_dir or (), progress=bar
+        )
+    except distributed.RunError as e:
+        print(f"juggle eval: {e}", file=sys.stderr)
+        return 1
     result = {
         "preset": args.preset,
         "duration_s": args.duration,
@@ -270,12 +284,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_eval_args(p: argparse.ArgumentParser, *, seeds: int | None, duration: float) -> None:
+def _add_eval_args(p: argparse.ArgumentParser, *, default_duration: float | None) -> None:
     p.add_argument("--preset", default=None, help="preset NAME or PATH")
     group = p.add_mutually_exclusive_group()
-    group.add_argument("--seeds", type=int, default=seeds, help="seeds 0..K-1")
+    group.add_argument("--seeds", type=positive, help="seeds 0..K-1")
     group.add_argument("--seed-list", type=seed_list, help="these seeds, e.g. 1,2,5")
-    p.add_argument("--duration", type=duration_type, default=duration, help="simulated s per run")
+    p.add_argument(
+        "--duration", type=duration, default=default_duration, help="simulated s per run"
+    )
     p.add_argument(
         "--condition",
         action="append",
@@ -285,7 +301,7 @@ def _add_eval_args(p: argparse.ArgumentParser, *, seeds: int | None, duration: f
         "key=value defines one",
     )
     p.add_argument("--set", action="append", metavar="dotted.key=value", help="set any parameter")
-    p.add_argument("--jobs", type=int, help="runs at once (a local Ray gets this many CPUs)")
+    p.add_argument("--jobs", type=positive, help="runs at once (a local Ray gets this many CPUs)")
     p.add_argument("--address", help="join this Ray cluster (ray start --head) instead")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -351,11 +367,11 @@ def build_parser() -> argparse.ArgumentParser:
     home.set_defaults(func=cmd_robot)
 
     ev = sub.add_parser("eval", help="run a preset over seeds × conditions on Ray")
-    _add_eval_args(ev, seeds=None, duration=30.0)
+    _add_eval_args(ev, default_duration=30.0)
     ev.set_defaults(func=cmd_eval)
 
     tu = sub.add_parser("tune", help="an Optuna study over keys of the tree, runs on Ray")
-    _add_eval_args(tu, seeds=None, duration=None)
+    _add_eval_args(tu, default_duration=None)
     from .tune import add_tune_args
 
     add_tune_args(tu)

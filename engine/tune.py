@@ -585,7 +585,7 @@ def add_tune_args(p: argparse.ArgumentParser) -> None:
         choices=tuple(evaluate.OBJECTIVES),
         help="what to optimise (repeatable; several: a Pareto front); default max_consecutive_hits",
     )
-    p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help="trials to add")
+    p.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help="trials to add (≥ 1)")
     p.add_argument(
         "--sampler",
         choices=("auto", "tpe", "nsga2"),
