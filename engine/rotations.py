@@ -6,7 +6,6 @@ Plain numpy, no DART: tasks, the planner and the webapp's scene all use these.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np

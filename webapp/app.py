@@ -59,6 +59,7 @@ from .scene import (
     pattern_box,
 )
 from .status import StatusModel, ball_rows, lanes, limit_row
+from .studies import StudiesTab
 from .tuning import Tuning, TuningView
 
 SNAPSHOT_HZ = 45.0
@@ -287,6 +288,15 @@ class Dashboard:
         self.controls.build(runner.params)
         with tabs.add_tab("Presets", viser.Icon.FILE_DOWNLOAD):
             self._build_presets(known)
+        with tabs.add_tab("Studies", viser.Icon.CHART_DOTS):
+            self.studies = StudiesTab(
+                server,
+                runner,
+                self.edits,
+                self._report,
+                preset_dir=self.preset_dir,
+                preset_list=self.preset_list,
+            )
         self._marks_due = threading.Event()
         self.tuning.listeners.append(self._marks_due.set)
         runner.listeners.append(self.tuning.on_params)
@@ -974,6 +984,7 @@ class Dashboard:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
         self.drafts.stop()
+        self.studies.stop()
         self.edits.stop()
 
     def _loop(self) -> None:
