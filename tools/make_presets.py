@@ -115,7 +115,8 @@ PRESETS: dict[str, dict] = {
     # five balls: 2F/N = 0.6 s between one racket's hits needs F = 1.5 s (the apex 2.8 m
     # above the rackets); moves of up to two lane spacings, 0.17 m
     "five_balls": {
-        "description": "five balls on five lanes (0.8 s flights): each racket hits every 0.32 s",
+        "description": "five balls on five lanes (1.5 s flights, each racket every 0.6 s): "
+        "beyond what a Panda's racket acceleration allows, balls drop and re-enter",
         "balls.count": 5,
         "planner.flight_time_s": 1.5,
         "balls.launch_height_m": 2.76,

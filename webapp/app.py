@@ -666,7 +666,7 @@ class Dashboard:
         deadline = time.monotonic() + STEP_WAIT_S
         target = was.sim_time + ticks * runner.sim.world.dt * 0.5
         st = runner.status()
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not self._stop.is_set():
             st = runner.status()
             if st.steps_left == 0 and st.sim_time >= target:
                 break

@@ -57,6 +57,11 @@ def _md(text: str) -> str:
     return md_escape(text)
 
 
+def _axes(x: str, y: str) -> tuple[uplot.Axis, uplot.Axis]:
+    """Labelled axes (a trial number or an objective has no unit of its own)."""
+    return (uplot.Axis(label=x, labelSize=14, size=30), uplot.Axis(label=y, labelSize=14, size=44))
+
+
 class StudiesTab:
     """Build inside the tab's container; :meth:`stop` ends the poller."""
 
@@ -116,7 +121,10 @@ class StudiesTab:
                     uplot.Series(label="best so far", stroke="#e65c33", width=1.5),
                 ),
                 scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=True)},
+                axes=_axes("trial", "objective"),
                 legend=uplot.Legend(show=True),
+                title="Objective by trial",
+                padding=(14, 8, 0, 0),
                 aspect=1.6,
             )
         with gui.add_folder("Pareto front", expand_by_default=False):
@@ -139,7 +147,10 @@ class StudiesTab:
                     ),
                 ),
                 scales={"x": uplot.Scale(time=False), "y": uplot.Scale(auto=True)},
+                axes=_axes("objective 1", "objective 2"),
                 legend=uplot.Legend(show=True),
+                title="Pareto front",
+                padding=(14, 8, 0, 0),
                 aspect=1.6,
             )
             self.pareto_text = gui.add_markdown("")

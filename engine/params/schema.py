@@ -900,7 +900,7 @@ class PresetMeta:
     engine does not read it."""
 
     study: str = param("", "the Optuna study that found this tuning ('' if none)")
-    trial: int = param(-1, "that study's trial number (-1 if none)", lo=-1)
+    trial: int = param(-1, "that study's trial number (-1 if none)", lo=-1, hi=10**9)
     objectives: tuple[float, ...] = param(
         (),
         "the trial's objective values, in the order of objective_names",
