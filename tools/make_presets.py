@@ -31,6 +31,11 @@ def _arms(urdf: str, **per_side: dict) -> dict:
     return out
 
 
+# the three-ball cascade's pattern under a Panda's limits: F = 1.0 s, for 0.06 s of swing and
+# up to two lane spacings (0.2 m) of quintic move at 4 m/s² with time to spare (see the
+# README's measurements); the first balls dropped from the pattern's apex rise g F²/8
+CASCADE = {"planner.flight_time_s": 1.0, "balls.launch_height_m": 1.226}
+
 ROBOT_PRESETS: dict[str, dict] = {
     # two copies of the Franka Panda description (real meshes), the racket's handle held
     # between the fingers of the hand
@@ -38,6 +43,7 @@ ROBOT_PRESETS: dict[str, dict] = {
         "description": "three balls on two Franka Panda arms (example-robot-data meshes), "
         "the rackets held in the hands",
         "balls.count": 3,
+        **CASCADE,
         **_arms(
             f"{ERD}/panda_description/urdf/panda.urdf",
             left={
@@ -65,6 +71,7 @@ ROBOT_PRESETS: dict[str, dict] = {
         "description": "three balls on Rethink Baxter (one URDF with both arms), head and "
         "grippers held",
         "balls.count": 3,
+        **CASCADE,
         **_arms(
             f"{ERD}/baxter_description/urdf/baxter.urdf",
             left={
@@ -102,15 +109,11 @@ PRESETS: dict[str, dict] = {
         "balls.count": 2,
     },
     # three balls under the Panda's limits: 2F/N = 0.667 s between one racket's hits with
-    # F = 1.0 s, for 0.06 s of swing and up to two lane spacings (0.2 m) of quintic move at
-    # 4 m/s² with time to spare (see the README's "Juggling that a real arm can do"); the
-    # launch height is the pattern's apex rise g F²/8
     "three_ball_cascade": {
         "description": "the report's three-ball cascade under the Panda's limits (1.0 s "
         "flights, apex 1.2 m above the rackets); the default",
         "balls.count": 3,
-        "planner.flight_time_s": 1.0,
-        "balls.launch_height_m": 1.226,
+        **CASCADE,
     },
     # five balls: 2F/N = 0.6 s between one racket's hits needs F = 1.5 s (the apex 2.8 m
     # above the rackets); moves of up to two lane spacings, 0.17 m

@@ -587,8 +587,9 @@ class PlannerParams:
         step=0.01,
     )
     flight_time_adjust_s: float = param(
-        0.1,
-        "how much a throw's flight time may change to keep hits at one racket apart",
+        0.04,
+        "how much a throw's flight time may change to keep hits at one racket apart (each "
+        "0.1 s costs the racket about 0.27 m/s more at the hit, a harder turn-round after it)",
         unit="s",
         lo=0.0,
         hi=0.5,
