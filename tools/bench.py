@@ -6,9 +6,10 @@
    OSQP through their own APIs (as the controller calls them) and through qpsolvers, quadprog
    and proxqp through qpsolvers. Median µs per solve.
 2. A control tick and its parts during a three-ball cascade: the whole tick, the control part
-   (sensing, filters, planner, both QPs), one QP, one ball filter's predict+update, the world
-   step.
-3. Headless real-time factor of every shipped preset.
+   (sensing, filters, planner, both QPs), the world step, the state read, the filters, the
+   planner, the controllers (QP build and solve) and one QP, the bookkeeping.
+3. The tick against the number of balls, 1 to 5.
+4. Headless real-time factor of every shipped preset.
 
 Prints Markdown tables; quote medians (this machine is shared and noisy).
 """
@@ -29,6 +30,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from engine import presets  # noqa: E402
+from engine.params import with_value  # noqa: E402
 from engine.qp import build_qp  # noqa: E402
 from engine.simulation import Simulation  # noqa: E402
 from engine.solver import QPSolver  # noqa: E402
@@ -96,47 +98,104 @@ def bench_solvers(n: int) -> None:
         )
 
 
+def _timed(obj, name: str, bucket: list, per=None):
+    """Wrap ``obj.name`` (on this instance only) so that each call's time [ns] lands in
+    ``bucket`` (divided by ``per(args)`` when given, skipped when that is 0)."""
+    inner = getattr(obj, name)
+
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter_ns()
+        out = inner(*args, **kwargs)
+        dt = time.perf_counter_ns() - t0
+        n = 1 if per is None else per(args)
+        if n:
+            bucket.append(dt / n)
+        return out
+
+    setattr(obj, name, wrapper)
+
+
 def bench_tick(seconds: float) -> None:
     sim = Simulation(presets.load("three_ball_cascade"), seed=1)
     sim.run(1.0)
     sim.metrics.tick_ns.clear()
     sim.metrics.control_ns.clear()
     sim.metrics.qp_ns.clear()  # the warm-up is not counted
-    filter_ns = []
-    original = sim.observer.on_frame
-
-    def timed(t, points):
-        t0 = time.perf_counter_ns()
-        original(t, points)
-        if len(points):
-            filter_ns.append((time.perf_counter_ns() - t0) / len(points))
-
-    sim.observer.on_frame = timed
-    world_ns = []
-    step = sim.world.step
-
-    def timed_step():
-        t0 = time.perf_counter_ns()
-        out = step()
-        world_ns.append(time.perf_counter_ns() - t0)
-        return out
-
-    sim.world.step = timed_step
+    parts: dict[str, list] = {
+        k: []
+        for k in (
+            "world",
+            "state",
+            "filter",
+            "estimates",
+            "planner",
+            "refs",
+            "controller",
+            "count",
+        )
+    }
+    _timed(sim.world, "step", parts["world"])
+    for arm in sim.world.arms:
+        _timed(arm, "read_state", parts["state"])
+    _timed(sim.observer, "on_frame", parts["filter"], per=lambda a: len(a[1]))
+    _timed(sim.observer, "estimates", parts["estimates"])
+    _timed(sim.planner, "update", parts["planner"])
+    _timed(sim.planner, "references", parts["refs"])
+    for ctrl in sim.controllers:
+        _timed(ctrl, "step", parts["controller"])
+    _timed(sim, "_drops_and_launches", parts["count"])
+    _timed(sim.metrics, "racket_contacts", parts["count"])
     sim.run(seconds)
     m = sim.metrics
+    ticks = m.tick_ns.count
 
-    def row(name, ns):
-        a = np.asarray(ns.values() if hasattr(ns, "values") else ns) / 1000.0
-        print(f"| {name} | {np.median(a):.1f} | {np.percentile(a, 99):.1f} |")
+    def row(name, ns, calls_per_tick=None):
+        a = np.asarray(ns.values() if hasattr(ns, "values") else ns, dtype=float) / 1000.0
+        share = " | "
+        if calls_per_tick is not None and ticks:
+            share = f" | {a.sum() / ticks:.1f}"
+        print(f"| {name} | {np.median(a):.1f} | {np.percentile(a, 99):.1f}{share} |")
 
     print(f"\n### One tick of the three-ball cascade ({seconds:g} s simulated)\n")
-    print("| part | median µs | p99 µs |")
-    print("|---|---|---|")
-    row("whole tick (world + control)", m.tick_ns)
-    row("control (camera, filters, planner, both QPs)", m.control_ns)
-    row("one QP solve", m.qp_ns)
-    row("one ball filter (associate, predict, update)", filter_ns)
-    row("world step (DART)", world_ns)
+    print("| part | median µs per call | p99 µs | mean µs per tick |")
+    print("|---|---|---|---|")
+    row("whole tick (world + control)", m.tick_ns, 1)
+    row("control (camera, filters, planner, both QPs)", m.control_ns, 1)
+    row("world step (DART)", parts["world"], 1)
+    row("state read (J, dJ, transforms; per arm)", parts["state"], 2)
+    row("one ball filter per frame (associate, predict, update)", parts["filter"])
+    row("observer estimates (per frame)", parts["estimates"], 0)
+    row("planner update (per frame)", parts["planner"], 0)
+    row("planner references (per tick)", parts["refs"], 1)
+    row("controller step, QP build + solve (per arm)", parts["controller"], 2)
+    row("one QP solve", m.qp_ns, 2)
+    row("counting (contacts, drops, launches)", parts["count"], 1)
+
+
+def bench_balls(seconds: float) -> None:
+    """The tick against the number of balls in play (same robot, same controller)."""
+    print(f"\n### The tick against the number of balls ({seconds:g} s simulated, seed 1)\n")
+    print("| balls | preset | tick median µs | p99 µs | control median µs |")
+    print("|---|---|---|---|---|")
+    runs = [
+        (1, "one_ball"),
+        (2, "two_balls"),
+        (3, "three_ball_cascade"),
+        (4, "five_balls"),
+        (5, "five_balls"),
+    ]
+    for balls, name in runs:
+        p = presets.load(name)
+        if p.balls.count != balls:
+            p = with_value(p, "balls.count", balls)
+        sim = Simulation(p, seed=1)
+        sim.run(seconds)
+        s = sim.summary()
+        c = np.asarray(sim.metrics.control_ns.values(), dtype=float) / 1000.0
+        print(
+            f"| {balls} | {name} | {s['tick_us']['median']:.0f} | {s['tick_us']['p99']:.0f} |"
+            f" {np.median(c):.0f} |"
+        )
 
 
 def bench_presets(seconds: float) -> None:
@@ -160,6 +219,7 @@ def main() -> None:
     print(f"Machine: {machine()}")
     bench_solvers(150 if args.quick else 600)
     bench_tick(3.0 if args.quick else 15.0)
+    bench_balls(3.0 if args.quick else 15.0)
     bench_presets(3.0 if args.quick else 15.0)
 
 

@@ -3,7 +3,7 @@
     python tools/soak.py [--preset NAME] [--duration S] [--every S] [--seed K]
 
 Prints one line per sample (simulated time, RSS in MB) and, at the end, the growth after the
-first minute. Nothing here asserts anything; tests/test_memory.py does, on a shorter run.
+first minute. Nothing here asserts anything; tests/test_serve.py does, on a shorter run.
 """
 
 from __future__ import annotations
