@@ -98,7 +98,7 @@ def test_two_balls_due_together_get_one_racket_hit_not_two():
 def test_throw_timing_leaves_room_at_the_other_racket():
     """A ball already due at the right racket when this one would arrive: the left racket
     changes the flight time (the apex) so the right one can take both."""
-    pp = PlannerParams()
+    pp = PlannerParams(flight_time_adjust_s=0.1)
     planner = Planner(pp, contact_offset=OFFSET, ball_count=2)
     t_hit = 0.3
     busy = t_hit + pp.flight_time_s + 0.02  # would arrive 20 ms after the thrown ball
