@@ -331,7 +331,8 @@ def test_a_shipped_third_party_robot_juggles_one_ball_for_20_s(name):
     sim.run(20.0)
     summary = sim.summary()
     assert summary["drops"] == 0 and summary["qp_failures"] == 0
-    assert summary["hits"] >= 30  # one every 0.6 s flight, from the first at 0.6 s
+    flight = params.planner.flight_time_s
+    assert summary["hits"] >= 0.9 * 20.0 / flight  # one a flight, from the first at ~1 s
     assert summary["robot_warnings"]  # its held joints are listed
 
 

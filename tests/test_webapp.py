@@ -214,7 +214,7 @@ def test_dragging_an_impact_point_gizmo_changes_the_parameter_and_its_numbers(se
     wait_for(lambda: tuple(client.value_of(numbers.uuid)) == pytest.approx(new_pos))
     wait_for(lambda: tuple(client.scene[marker].get("position", ())) == pytest.approx(new_pos))
     # and the numbers move the gizmo
-    pos_input = client.one(hint_starts="planner.left.1.position:")
+    pos_input = numbers  # (the changes list now has a reset button with the same key)
     client.type(pos_input.uuid, [0.5, 0.2, 0.5])
     wait_for(lambda: served.runner.params.planner.left[1].position == (0.5, 0.2, 0.5))
     wait_for(
@@ -333,9 +333,12 @@ def test_a_preset_round_trips_through_save_and_load(served, client, preset_dir):
         lambda: any("changes to `round_trip` are kept" in m for m in served.dashboard.messages)
     )
     assert served.runner.params.controller.k1 == 20.0
+    stale = {g.uuid for g in client.find(label="Discard and load")}  # the first question's
     client.click(client.one(label="Load").uuid)
-    client.click(client.one(label="Discard and load").uuid)
-    wait_for(lambda: served.runner.params == tuned)
+    wait_for(lambda: {g.uuid for g in client.find(label="Discard and load")} - stale)
+    (fresh,) = [g for g in client.find(label="Discard and load") if g.uuid not in stale]
+    client.click(fresh.uuid)
+    wait_for(lambda: served.runner.params == tuned, timeout=30)  # a reset: the world rebuilt
     wait_for(lambda: client.value_of(k1.uuid) == 61.0)
 
     # saving again over it asks first, and only "Overwrite" replaces the file
