@@ -120,7 +120,8 @@ def _limits(d: object, how: str) -> list[tuple[str, str]]:
     for kind, v in d.items():
         name = f"joint {kind} / limit ({how})"
         if v is None:
-            rows.append((name, "not measured"))
+            why = " (torques only in world.actuation=torque)" if kind == "effort" else ""
+            rows.append((name, f"not measured{why}"))
             continue
         peak, over = v.get("peak_ratio"), v.get("over_fraction") or 0.0
         rows.append(
