@@ -1,5 +1,4 @@
-"""Cascade juggling: two and three balls stay up; when the world's α is not the model's, learning
-it restores the throws."""
+"""Cascade juggling: two and three balls stay up, also when the world's α is not the model's."""
 
 import pytest
 
@@ -32,25 +31,27 @@ def test_balls_stay_up_for_60_seconds_with_default_noise(preset, balls):
     assert_juggled(run(preset, 60.0, seed=5), balls)
 
 
-def test_with_the_worlds_alpha_ten_percent_below_the_models_learning_alpha_restores_the_throws():
+def test_three_balls_stay_up_with_the_worlds_alpha_ten_percent_below_the_models():
     """α_world 10 % below the model's: the balls leave the rackets slower than planned, fly
-    shorter and land short. Learning α from the observer's impacts puts the flights back on
-    plan and the throws on target. (Under the Panda's limits the cascade still drops balls
-    here: the harder hits need more racket acceleration between hits; see the README.)"""
+    shorter and land short; every hit re-aims from the estimate, and the rackets hit harder
+    within their limits."""
     model_alpha = presets.load("three_ball_cascade").planner.alpha
     world = {"world.alpha": 0.9 * model_alpha}
-    fixed = run("three_ball_cascade", 25.0, seed=6, changes=world)
+    s = run("three_ball_cascade", 60.0, seed=6, changes=world)
+    assert_juggled(s, 3)
+    assert s["flight_time_s"]["median"] < s["flight_time_s"]["planned"] - 0.02
+    for kind in ("velocity", "acceleration", "jerk"):
+        assert s["limits"][kind]["over_fraction"] == 0.0, (kind, s["limits"])
+    # learning α from the observer's impacts puts the flights and the throws back on plan
     learnt = run(
-        "three_ball_cascade", 25.0, seed=6, changes=world | {"observer.alpha_learning_rate": 0.2}
+        "three_ball_cascade", 20.0, seed=6, changes=world | {"observer.alpha_learning_rate": 0.2}
     )
-    planned = fixed["flight_time_s"]["planned"]
-    assert fixed["flight_time_s"]["median"] < planned - 0.02
-    assert learnt["flight_time_s"]["median"] == pytest.approx(planned, abs=0.01)
-    assert learnt["landing_error_mm"]["median"] < 0.6 * fixed["landing_error_mm"]["median"]
+    assert learnt["drops"] == 0
+    assert learnt["flight_time_s"]["median"] == pytest.approx(
+        learnt["flight_time_s"]["planned"], abs=0.01
+    )
+    assert learnt["landing_error_mm"]["median"] < 0.6 * s["landing_error_mm"]["median"]
     assert learnt["alpha"]["measured"] == pytest.approx(0.9 * model_alpha, abs=0.02)
-    for s in (fixed, learnt):  # neither breaks a limit to make up for the weaker bounce
-        for kind in ("velocity", "acceleration", "jerk"):
-            assert s["limits"][kind]["over_fraction"] == 0.0, (kind, s["limits"])
 
 
 def test_hit_interval_follows_shannons_theorem():

@@ -633,9 +633,10 @@ class PlannerParams:
         hi=100.0,
     )
     racket_acceleration_limit: float = param(
-        8.0,
+        12.0,
         "peak racket acceleration a move between two hits may need; a ball that would need "
-        "more is not taken (at most the arms' racket acceleration limit)",
+        "more is not taken (at most the arms' racket acceleration limit; the joints' own "
+        "limits are checked through the Jacobian besides)",
         unit="m/s²",
         lo=0.1,
         hi=100.0,
