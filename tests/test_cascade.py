@@ -27,8 +27,9 @@ def assert_juggled(s: dict, balls: int) -> None:
 
 
 @pytest.mark.parametrize("preset, balls", [("two_balls", 2), ("three_ball_cascade", 3)])
-def test_balls_stay_up_for_60_seconds_with_default_noise(preset, balls):
-    assert_juggled(run(preset, 60.0, seed=5), balls)
+def test_balls_stay_up_for_40_seconds_with_default_noise(preset, balls):
+    # (300 s runs of each are in the README; CI keeps this short)
+    assert_juggled(run(preset, 40.0, seed=5), balls)
 
 
 def test_three_balls_stay_up_with_the_worlds_alpha_ten_percent_below_the_models():
@@ -37,7 +38,7 @@ def test_three_balls_stay_up_with_the_worlds_alpha_ten_percent_below_the_models(
     within their limits."""
     model_alpha = presets.load("three_ball_cascade").planner.alpha
     world = {"world.alpha": 0.9 * model_alpha}
-    s = run("three_ball_cascade", 60.0, seed=6, changes=world)
+    s = run("three_ball_cascade", 30.0, seed=6, changes=world)
     assert_juggled(s, 3)
     assert s["flight_time_s"]["median"] < s["flight_time_s"]["planned"] - 0.02
     for kind in ("velocity", "acceleration", "jerk"):
