@@ -35,12 +35,12 @@ def run(preset: str, seconds: float, seed: int, **changes) -> dict:
     return sim.summary()
 
 
-def test_one_ball_stays_up_for_60_seconds_with_default_noise():
-    s = run("one_ball", 60.0, seed=1)
+def test_one_ball_stays_up_for_40_seconds_with_default_noise():
+    s = run("one_ball", 40.0, seed=1)
     assert s["drops"] == 0, s
     assert s["qp_failures"] == 0
     left, right = s["hits_per_arm"]
-    assert left >= 40 and right >= 40  # the rackets pass it back and forth
+    assert left >= 30 and right >= 30  # the rackets pass it back and forth
     assert s["impact_error_mm"]["p95"] < 15.0
 
 

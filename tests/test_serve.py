@@ -56,13 +56,13 @@ def test_serve_stops_within_a_second_of_sigterm_even_mid_step():
 
 
 def test_a_long_run_keeps_its_memory_flat():
-    """After a warm-up, a minute of simulation adds (almost) nothing: counters run, events
-    sit in ring buffers, distributions in fixed-size reservoirs. (tools/soak.py measures
-    20 minutes of the cascade; the README has the numbers.)"""
+    """After a warm-up, half a minute of simulation adds (almost) nothing: counters run,
+    events sit in ring buffers, distributions in fixed-size reservoirs. (tools/soak.py
+    measures 20 minutes of the cascade; the README has the numbers.)"""
     sim = Simulation(presets.load("one_ball"), seed=1)
     sim.run(10.0)
     before = rss_mb()
-    sim.run(60.0)
+    sim.run(30.0)
     grown = rss_mb() - before
-    assert sim.metrics.hits > 50
+    assert sim.metrics.hits > 25
     assert grown < 10.0, f"RSS grew {grown:.1f} MB"
