@@ -104,26 +104,11 @@ class ArmController:
         err = float(np.sqrt(e @ e))
         m = qp.manipulability
         fallbacks = int(fallback.sum())
-        if not res_found or x is None:
-            self.failures += 1
-            self.last_failure = message
-            dq = self._brake(state, bounds)
-            info = ControlInfo(False, seconds, message, 0.0, 0.0, m, err, fallbacks)
-        else:
-            dq = np.clip(x[lay.dq], bounds.lower, bounds.upper)
-            nu1, nu2 = x[lay.nu1], x[lay.nu2]
-            info = ControlInfo(
-                True,
-                seconds,
-                "",
-                float(np.sqrt(nu1 @ nu1)),
-                float(np.sqrt(nu2 @ nu2)),
-                m,
-                err,
-                fallbacks,
-            )
-        self.history = CommandHistory(dq, (dq - self.history.u) / self.dt, self.dt)
-        return dq, info
+        if res_found and x is not None:
+            x = (x[lay.dq], x[lay.nu1], x[lay.nu2])
+        return self._conclude(
+            state, bounds, x if res_found else None, seconds, message, m, err, fallbacks
+        )
 
     def _step_compiled(
         self, state: ArmState, ref: Reference, other: ArmState | None
@@ -143,24 +128,35 @@ class ArmController:
         else:
             res = self.solver.solve_daqp_form(H, f, C, upper, lower, sense)
             res_found, seconds, message, x = res.found, res.seconds, res.message, res.x
-        if not res_found or x is None:
+        if res_found and x is not None:
+            x = (x[:n], x[n : n + N_EQ], x[n + N_EQ :])
+        return self._conclude(
+            state, bounds, x if res_found else None, seconds, message, m, err, fallbacks
+        )
+
+    def _conclude(
+        self,
+        state: ArmState,
+        bounds: Bounds,
+        parts: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+        seconds: float,
+        message: str,
+        m: float,
+        err: float,
+        fallbacks: int,
+    ) -> tuple[np.ndarray, ControlInfo]:
+        """The command from a solution's (θ̇, ν₁, ν₂), clipped to this tick's bounds, or, with
+        none (``parts`` None), the brake; the history moves on either way."""
+        if parts is None:
             self.failures += 1
             self.last_failure = message
             dq = self._brake(state, bounds)
             info = ControlInfo(False, seconds, message, 0.0, 0.0, m, err, fallbacks)
         else:
-            dq = np.minimum(np.maximum(x[:n], bounds.lower), bounds.upper)
-            nu1, nu2 = x[n : n + N_EQ], x[n + N_EQ :]
-            info = ControlInfo(
-                True,
-                seconds,
-                "",
-                float(np.sqrt(nu1 @ nu1)),
-                float(np.sqrt(nu2 @ nu2)),
-                m,
-                err,
-                fallbacks,
-            )
+            x_dq, nu1, nu2 = parts
+            dq = np.minimum(np.maximum(x_dq, bounds.lower), bounds.upper)
+            nu = (float(np.sqrt(nu1 @ nu1)), float(np.sqrt(nu2 @ nu2)))
+            info = ControlInfo(True, seconds, "", *nu, m, err, fallbacks)
         self.history = CommandHistory(dq, (dq - self.history.u) / self.dt, self.dt)
         return dq, info
 
