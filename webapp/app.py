@@ -226,6 +226,9 @@ class Dashboard:
         self.replay_t: float | None = None
         """the moment the 3D view shows from the replay (None: live)"""
         self._replay_drawn: float | None = None
+        self._timeline_shown: float | None = None
+        """the timeline value the server last set: a different value is a client's move whose
+        callback has not run yet, which the status loop must not overwrite"""
         self._holding_file: str | None = None
         """the name of a replay file being shown (its frames are not overwritten until the
         engine runs again)"""
@@ -525,6 +528,7 @@ class Dashboard:
             if event.client is not None:
                 self._acting(event.client)
                 t = float(self.timeline.value)
+                self._timeline_shown = t  # taken: the status loop may move the thumb again
                 edits.call(lambda: self._scrub(t), client=event.client)
 
         @replay_actions.on_click
@@ -878,7 +882,10 @@ class Dashboard:
         span = self.replay.span()
         return "empty" if span is None else f"{span[0]:.1f}–{span[1]:.1f} s"
 
-    def _show_timeline(self, span: tuple[float, float], t: float) -> None:
+    def _show_timeline(self, span: tuple[float, float], t: float, *, follow: bool = False) -> None:
+        """Set the timeline's range and thumb; ``follow`` (the status loop) leaves the thumb
+        alone while a client's move waits for its callback (viser runs callbacks in a thread
+        pool, after it has stored the value)."""
         lo, hi = round(span[0], 2), round(span[1], 2)
         if hi <= lo:
             hi = lo + 0.01
@@ -889,8 +896,11 @@ class Dashboard:
                 timeline.min, timeline.max = lo, hi
             else:
                 timeline.max, timeline.min = hi, lo
+        if follow and self._timeline_shown is not None and timeline.value != self._timeline_shown:
+            return
         if timeline.value != value:
             timeline.value = value
+        self._timeline_shown = value
 
     def _open_file(self, name: str, frames: list[Frame]) -> None:
         """Show a replay file (``juggle replay``): its frames in the buffer, the engine
@@ -1130,7 +1140,7 @@ class Dashboard:
         with self._sync:
             if span is not None:
                 t = self.replay_t if self.replay_t is not None else span[1]
-                self._show_timeline(span, t)
+                self._show_timeline(span, t, follow=True)
             info = (
                 f"{len(self.replay)} frames, {self._span_text()}, "
                 f"{self.replay.nbytes() / 1e6:.1f} MB"
