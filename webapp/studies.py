@@ -331,8 +331,11 @@ class StudiesTab:
             if self._selected not in labels:
                 self._selected = options[0]
                 self._signature = None
-            if self.study_list.value != self._selected:
                 self.study_list.value = self._selected
+            elif self.study_list.value not in labels:
+                self.study_list.value = self._selected
+            # (another listed value is a client's choice whose callback has not run yet: viser
+            # stores it first, so overwriting it here would lose the choice)
             chosen = labels.get(self._selected)
         if chosen is None:
             self.summary.content = "No study yet: `juggle tune --study NAME` makes one."
