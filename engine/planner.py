@@ -20,6 +20,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from . import flight, impact
@@ -27,8 +28,8 @@ from .kinematics import ArmState, Reference, joint_acceleration_ratio
 from .observer import BallEstimate
 from .params import PlannerParams
 from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
-from .rotations import cross, rotate_towards
-from .trajectory import Quintic, State
+from .rotations import rotate_towards
+from .trajectory import Quintic, State, piecewise_at, stack
 
 
 @dataclass
@@ -81,6 +82,8 @@ class Path:
 
     position: list[Quintic]
     normal: list[Quintic]
+    _stacked: tuple | None = field(default=None, repr=False, compare=False)
+    """both chains stacked for :func:`_reference` (rebuilt after :meth:`then`)"""
 
     @classmethod
     def holding(cls, t: float, p: np.ndarray, n: np.ndarray) -> Path:
@@ -101,17 +104,32 @@ class Path:
         return self._at(self.position, t), self._at(self.normal, t)
 
     def reference(self, t: float) -> Reference:
-        ps, ns = self.state(t)
-        m = float(np.linalg.norm(ns.p))
-        n = ns.p / m
-        n_dot = (ns.v - n * float(n @ ns.v)) / m
-        return Reference(ps.p, ps.v, n, cross(n, n_dot))
+        if self._stacked is None:
+            self._stacked = (*stack(self.position), *stack(self.normal))
+        return Reference(*_reference(t, *self._stacked))
 
     def then(self, t1: float, p: State, n: State) -> None:
         """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
         last_p, last_n = self.position[-1], self.normal[-1]
         self.position.append(Quintic.between(last_p.t1, t1, last_p.end, p))
         self.normal.append(Quintic.between(last_n.t1, t1, last_n.end, n))
+        self._stacked = None
+
+
+@numba.njit(cache=True)
+def _reference(t, p_times, p_coeffs, p_start, p_end, n_times, n_coeffs, n_start, n_end):
+    """A path's reference at ``t``: the blade centre and its velocity, the normal vector
+    normalised, n = x/‖x‖, and the angular velocity ω = n × ṅ with ṅ = (ẋ − n (n·ẋ))/‖x‖
+    (compiled: it runs every tick; np.dot as numpy's own, so the numbers are the same)."""
+    p, v = piecewise_at(t, p_times, p_coeffs, p_start, p_end)
+    x, xd = piecewise_at(t, n_times, n_coeffs, n_start, n_end)
+    m = math.sqrt(np.dot(x, x))
+    n = x / m
+    nd = (xd - n * np.dot(n, xd)) / m
+    w = np.array(
+        (n[1] * nd[2] - n[2] * nd[1], n[2] * nd[0] - n[0] * nd[2], n[0] * nd[1] - n[1] * nd[0])
+    )
+    return p, v, n, w
 
 
 @dataclass

@@ -95,7 +95,8 @@ class DartArm:
         """The arm's joint state and the racket's kinematics, from the encoders (exact)."""
         dq = self.skeleton.getVelocities()[self.dofs]
         J = self.racket.getWorldJacobian(_ZERO)[self._jac_index]
-        T = self.racket.getWorldTransform().matrix()
+        # getTransform() is the world transform too, at half getWorldTransform()'s binding cost
+        T = self.racket.getTransform().matrix()
         twist = J @ dq
         return ArmState(
             q=self.skeleton.getPositions()[self.dofs],
@@ -108,7 +109,7 @@ class DartArm:
             p_racket=T[:3, 3].copy(),
             R_racket=T[:3, :3].copy(),
             J=J,
-            p_wrist=self.tip.getWorldTransform().translation(),
+            p_wrist=self.tip.getTransform().matrix()[:3, 3],
             v_racket=twist[:3],
             w_racket=twist[3:],
         )

@@ -1,13 +1,15 @@
-"""Solving the QP: the problem is a plain ``qpsolvers.Problem``, the solver selectable,
-warm-started. Each solver's own data layout lives here and nowhere else.
+"""Solving the QP: the problem is a plain ``qpsolvers.Problem``, the solver selectable.
+Each solver's own data layout lives here and nowhere else.
 
 ``quadprog`` and ``proxqp`` go through ``qpsolvers.solve_problem`` with the previous solution
 as ``initvals``. For the two solvers that run every tick the wrapper's per-call work costs
 more than the solve itself, so they are called through their own APIs on the same problem:
 ``osqp`` keeps one workspace per arm and only updates its numbers (fixed sparsity pattern,
 warm-started; qpsolvers re-runs OSQP's setup on every call), ``daqp`` gets the constraints
-stacked the way it wants them (:func:`daqp_form`) and the previous solution as its primal
-start. The results are the same (tests/test_qp.py checks every solver against DAQP);
+stacked the way it wants them (:func:`daqp_form`) and starts cold: with the previous solution
+as its primal start a solve took longer (median 26–28 µs against 16–19 µs cold over 3 s of
+the three-ball cascade, this machine), and the QP is strictly convex, so the solution is the
+same to rounding. The results are the same (tests/test_qp.py checks every solver against DAQP);
 ``tools/bench.py`` measures the times.
 """
 
@@ -83,13 +85,12 @@ class QPSolver:
         lower: np.ndarray,
         sense: np.ndarray,
     ) -> QPResult:
-        """Solve a problem already in DAQP's form (engine.fastqp fills it), warm-started."""
+        """Solve a problem already in DAQP's form (engine.fastqp fills it)."""
         import daqp
 
         t0 = time.perf_counter()
-        start = self._x if self._x is not None and self._x.size == f.size else None
         try:
-            x, _obj, exitflag, _info = daqp.solve(H, f, C, upper, lower, sense, primal_start=start)
+            x, _obj, exitflag, _info = daqp.solve(H, f, C, upper, lower, sense)
         except Exception as e:  # a solver's own error is a failed solve, not a crash
             return QPResult(None, False, time.perf_counter() - t0, f"{type(e).__name__}: {e}")
         dt = time.perf_counter() - t0
@@ -103,10 +104,7 @@ class QPSolver:
         import daqp
 
         C, upper, lower, sense = daqp_form(pb)
-        start = self._x if self._x is not None and self._x.size == pb.q.size else None
-        x, _obj, exitflag, _info = daqp.solve(
-            pb.P, pb.q, C, upper, lower, sense, primal_start=start
-        )
+        x, _obj, exitflag, _info = daqp.solve(pb.P, pb.q, C, upper, lower, sense)
         return x if exitflag > 0 else None
 
     def _solve_osqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:

@@ -52,6 +52,24 @@ def _evaluate(c, tau):
     return p, v, a
 
 
+@numba.njit(cache=True)
+def piecewise_at(t, times, coeffs, start, end):
+    """Position and velocity at ``t`` of a chain of quintics stacked by :func:`stack`: the
+    first segment that ends after ``t`` (else the last), as :meth:`Quintic.at` has it
+    (compiled: a racket's reference is read every tick)."""
+    k = times.shape[0] - 1
+    for i in range(times.shape[0]):
+        if t < times[i, 1]:
+            k = i
+            break
+    if t <= times[k, 0]:
+        return start[k, 0].copy(), start[k, 1].copy()
+    if t >= times[k, 1]:
+        return end[k, 0] + end[k, 1] * (t - times[k, 1]), end[k, 1].copy()
+    p, v, _ = _evaluate(coeffs[k], t - times[k, 0])
+    return p, v
+
+
 @dataclass(frozen=True)
 class State:
     """A point of a trajectory in ℝᵈ: position, velocity and acceleration."""
@@ -116,3 +134,13 @@ def rest_to_rest_time(distance: float, v_max: float, a_max: float) -> float:
     if distance <= 0.0:
         return 0.0
     return max(15.0 / 8.0 * distance / v_max, np.sqrt(10.0 / np.sqrt(3.0) * distance / a_max))
+
+
+def stack(segments: list[Quintic]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(times (k, 2), coefficients (k, 6, d), start and end states (k, 3, d)) of a chain of
+    segments, for :func:`piecewise_at`."""
+    times = np.array([(s.t0, s.t1) for s in segments])
+    coeffs = np.stack([s.coeffs for s in segments])
+    start = np.stack([(s.start.p, s.start.v, s.start.a) for s in segments])
+    end = np.stack([(s.end.p, s.end.v, s.end.a) for s in segments])
+    return times, coeffs, start, end

@@ -273,7 +273,7 @@ class World:
 
     def body_transforms(self) -> np.ndarray:
         """(bodies, 4, 4) world transforms of :attr:`bodies` (a read-only copy)."""
-        return frozen_array([b.getWorldTransform().matrix() for b in self.bodies])
+        return frozen_array([b.getTransform().matrix() for b in self.bodies])
 
     def _visual_shapes(self) -> tuple[VisualShape, ...]:
         """The drawable shapes of the world: boxes, cylinders, spheres and meshes (one
