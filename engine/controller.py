@@ -10,7 +10,7 @@ the status line.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -31,9 +31,9 @@ from .solver import QPSolver
 from .tasks import NormalTask, PositionTask, Task
 
 
-@dataclass(frozen=True)
-class ControlInfo:
-    """What one control step did (for metrics, plots and tests)."""
+class ControlInfo(NamedTuple):
+    """What one control step did (for metrics, plots and tests; a tuple: one is made per arm
+    and tick, and a frozen dataclass costs several µs to build)."""
 
     found: bool
     qp_seconds: float
@@ -101,7 +101,7 @@ class ArmController:
             res = self.solver.solve(problem)
             res_found, seconds, message, x = res.found, res.seconds, res.message, res.x
         e = state.p_racket - ref.p
-        err = float(np.sqrt(e @ e))
+        err = math.sqrt(e @ e)
         m = qp.manipulability
         fallbacks = int(fallback.sum())
         if res_found and x is not None:
@@ -122,7 +122,7 @@ class ArmController:
         bounds = Bounds(lower[:n], upper[:n])
         fallbacks = int(self.fast.fallback.sum())
         e = state.p_racket - ref.p
-        err = float(np.sqrt(e @ e))
+        err = math.sqrt(e @ e)
         if not math.isfinite(float(upper[N:].sum() + f.sum())):
             res_found, seconds, message, x = False, 0.0, "QP has non-finite data", None
         else:
@@ -155,7 +155,7 @@ class ArmController:
         else:
             x_dq, nu1, nu2 = parts
             dq = np.minimum(np.maximum(x_dq, bounds.lower), bounds.upper)
-            nu = (float(np.sqrt(nu1 @ nu1)), float(np.sqrt(nu2 @ nu2)))
+            nu = (math.sqrt(nu1 @ nu1), math.sqrt(nu2 @ nu2))
             info = ControlInfo(True, seconds, "", *nu, m, err, fallbacks)
         self.history = CommandHistory(dq, (dq - self.history.u) / self.dt, self.dt)
         return dq, info

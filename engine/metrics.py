@@ -102,7 +102,8 @@ class LimitUsage:
     def motion(self, arm: int, v: np.ndarray, v_max, a_max, j_max) -> None:
         """Joint velocities of ``arm`` this tick (the first after a reset starts at rest)."""
         self._arm = arm
-        last_v, last_a = self._last.get(arm, (np.zeros_like(v), np.zeros_like(v)))
+        last = self._last.get(arm)
+        last_v, last_a = last if last is not None else (np.zeros_like(v), np.zeros_like(v))
         a = np.empty_like(v)
         rv, ra, rj = _motion_ratios(v, last_v, last_a, self.dt, v_max, a_max, j_max, a)
         self._record("velocity", rv)

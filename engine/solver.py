@@ -94,10 +94,8 @@ class QPSolver:
         except Exception as e:  # a solver's own error is a failed solve, not a crash
             return QPResult(None, False, time.perf_counter() - t0, f"{type(e).__name__}: {e}")
         dt = time.perf_counter() - t0
-        if exitflag <= 0 or not np.all(np.isfinite(x)):
-            self._x = None
+        if exitflag <= 0 or not np.isfinite(x).all():
             return QPResult(None, False, dt, f"daqp found no solution (exit flag {exitflag})")
-        self._x = x
         return QPResult(x, True, dt)
 
     def _solve_daqp(self, pb: qpsolvers.Problem) -> np.ndarray | None:
