@@ -178,6 +178,7 @@ class World:
         skel.setPositions(np.r_[0.0, 0.0, 0.0, p])
         skel.setVelocities(np.r_[0.0, 0.0, 0.0, v])
         self._ball_bodies[i].setGravityMode(True)
+        skel.setMobile(True)
         self.active[i] = True
 
     def park_ball(self, i: int) -> None:
@@ -186,6 +187,7 @@ class World:
         skel.setPositions(np.r_[0.0, 0.0, 0.0, 10.0 * i, 0.0, _PARK_Z])
         skel.setVelocities(np.zeros(6))
         self._ball_bodies[i].setGravityMode(False)
+        skel.setMobile(False)  # out of the dynamics (the step is 0.5–1.5 µs shorter)
         self.active[i] = False
 
     def ball_position(self, i: int) -> np.ndarray:
