@@ -118,12 +118,11 @@ class ArmController:
         (H, f, C, upper, lower, sense), m = self.fast.build(
             state, ref, other, self.params, self.history, self.blade_radius
         )
-        N = f.size
         bounds = Bounds(lower[:n], upper[:n])
-        fallbacks = int(self.fast.fallback.sum())
+        fallbacks = self.fast.fallbacks
         e = state.p_racket - ref.p
         err = math.sqrt(e @ e)
-        if not math.isfinite(float(upper[N:].sum() + f.sum())):
+        if not self.fast.finite:
             res_found, seconds, message, x = False, 0.0, "QP has non-finite data", None
         else:
             res = self.solver.solve_daqp_form(H, f, C, upper, lower, sense)

@@ -88,7 +88,8 @@ def assemble(
     fallback,
 ):
     """Fill (H, f, C, upper, lower, sense) of one arm's QP, DAQP's form, and ``fallback``
-    (joints that fell back to braking); returns √det(JJᵀ).
+    (joints that fell back to braking); returns (√det(JJᵀ), whether the objective and the
+    constraints' right-hand sides are all finite, the number of joints that fell back).
 
     ``other``: the other arm's blade centre and wrist (6); ``ref``: p, v, n, ω (12);
     ``gains``: k₁, k₁(orientation), k₂, w₁, w₂, manipulability weight, joint margin,
@@ -270,7 +271,15 @@ def assemble(
         sense[N + n_ineq + r] = DAQP_EQUALITY
     for i in range(N):
         sense[i] = 0
-    return m
+    finite = True  # the state comes from the encoders: what can go wrong is the reference
+    for i in range(N):
+        finite = finite and math.isfinite(f[i])
+    for i in range(N, upper.size):
+        finite = finite and math.isfinite(upper[i])
+    fallbacks = 0
+    for i in range(n):
+        fallbacks += fallback[i]
+    return m, finite, fallbacks
 
 
 class FastQP:
@@ -283,6 +292,12 @@ class FastQP:
         self.ref = np.empty(12)
         self.other = np.zeros(6)
         self.fallback = np.zeros(n, dtype=np.bool_)
+        self.fallbacks = 0
+        """joints that fell back to braking in the last build"""
+        self.finite = True
+        """whether the last build's objective and right-hand sides were all finite"""
+        self._params: ControllerParams | None = None
+        self._joint_w = np.ones(n)
 
     def layout(self, has_other: bool) -> tuple[int, int, int]:
         """(n, equality rows, inequality rows)."""
@@ -305,19 +320,8 @@ class FastQP:
             self._buffers[has_other] = b
         return b
 
-    def build(
-        self,
-        state: ArmState,
-        ref: Reference,
-        other: ArmState | None,
-        params: ControllerParams,
-        last: CommandHistory,
-        blade_radius: float,
-    ) -> tuple[tuple, float]:
-        """((H, f, C, upper, lower, sense), √det(JJᵀ)); ``self.fallback`` marks the joints
-        that fell back to braking."""
-        g = self.gains
-        g[:] = (
+    def _set_gains(self, params: ControllerParams) -> None:
+        self.gains[:] = (
             params.k1,
             params.k1_orientation,
             params.k2,
@@ -334,6 +338,23 @@ class FastQP:
             params.correction_acceleration,
             params.correction_angular_acceleration,
         )
+        self._joint_w = np.asarray(params.joint_weights, dtype=float)
+        self._params = params
+
+    def build(
+        self,
+        state: ArmState,
+        ref: Reference,
+        other: ArmState | None,
+        params: ControllerParams,
+        last: CommandHistory,
+        blade_radius: float,
+    ) -> tuple[tuple, float]:
+        """((H, f, C, upper, lower, sense), √det(JJᵀ)); ``self.fallback`` marks the joints
+        that fell back to braking, ``self.fallbacks`` counts them, ``self.finite`` says
+        whether the problem's numbers are all finite."""
+        if params is not self._params:  # a new tree (they are immutable): its gains once
+            self._set_gains(params)
         r = self.ref
         r[0:3], r[3:6], r[6:9], r[9:12] = ref.p, ref.v, ref.n, ref.omega
         has_other = other is not None
@@ -341,7 +362,7 @@ class FastQP:
             self.other[0:3] = other.p_racket
             self.other[3:6] = other.p_wrist
         bufs = self._get(has_other)
-        m = assemble(
+        m, self.finite, self.fallbacks = assemble(
             state.J,
             state.q,
             state.q_min,
@@ -358,8 +379,8 @@ class FastQP:
             last.u,
             last.a,
             last.dt,
-            g,
-            np.asarray(params.joint_weights, dtype=float),
+            self.gains,
+            self._joint_w,
             params.limits == "robot",
             blade_radius,
             *bufs,
