@@ -95,3 +95,25 @@ def _readable_step(ctrl, state, ref, other):
     dq = np.clip(res.x[: ctrl.n], bounds.lower, bounds.upper)
     ctrl.history = CommandHistory(dq, (dq - ctrl.history.u) / ctrl.dt, ctrl.dt)
     return dq
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog"])
+def test_a_reference_with_a_nan_brakes_instead_of_solving(world, solver):
+    """Both paths refuse a problem with non-finite numbers: no solve, a failure with its
+    reason, and the arm brakes within this tick's bounds."""
+    world.reset()
+    arm = world.arms[0]
+    s = arm.read_state()
+    ctrl = ArmController(ControllerParams(solver=solver), 7, blade_radius=0.075)
+    ctrl.history = CommandHistory(np.full(7, 0.5), np.zeros(7), 0.001)
+    bad = Reference(np.array([np.nan, 0.0, 0.5]), np.zeros(3), s.normal, np.zeros(3))
+    dq, info = ctrl.step(s, bad, world.arms[1].read_state())
+    assert not info.found
+    assert info.message == "QP has non-finite data"
+    assert ctrl.failures == 1
+    bounds, _ = command_bounds(s, CommandHistory(np.full(7, 0.5), np.zeros(7), 0.001), ctrl.params)
+    assert np.all(dq >= bounds.lower - 1e-12) and np.all(dq <= bounds.upper + 1e-12)
+    assert np.all(np.abs(dq) < 0.5)  # towards rest
+    good = Reference(s.p_racket, np.zeros(3), s.normal, np.zeros(3))
+    _, info = ctrl.step(arm.read_state(), good, world.arms[1].read_state())
+    assert info.found  # the next sound problem is solved again
