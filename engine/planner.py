@@ -29,7 +29,7 @@ from .observer import BallEstimate
 from .params import PlannerParams
 from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
 from .rotations import rotate_towards
-from .trajectory import Quintic, State, piecewise_at, stack
+from .trajectory import Quintic, State, segment_at
 
 
 @dataclass
@@ -82,8 +82,6 @@ class Path:
 
     position: list[Quintic]
     normal: list[Quintic]
-    _stacked: tuple | None = field(default=None, repr=False, compare=False)
-    """both chains stacked for :func:`_reference` (rebuilt after :meth:`then`)"""
 
     @classmethod
     def holding(cls, t: float, p: np.ndarray, n: np.ndarray) -> Path:
@@ -104,25 +102,29 @@ class Path:
         return self._at(self.position, t), self._at(self.normal, t)
 
     def reference(self, t: float) -> Reference:
-        if self._stacked is None:
-            self._stacked = (*stack(self.position), *stack(self.normal))
-        return Reference(*_reference(t, *self._stacked))
+        k = len(self.position) - 1
+        for i, seg in enumerate(self.position):  # the segment in force (as :meth:`_at`)
+            if t < seg.t1:
+                k = i
+                break
+        p, n = self.position[k], self.normal[k]
+        return Reference(*_reference(t, p.t0, p.t1, p.block, n.t0, n.t1, n.block))
 
     def then(self, t1: float, p: State, n: State) -> None:
         """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
         last_p, last_n = self.position[-1], self.normal[-1]
         self.position.append(Quintic.between(last_p.t1, t1, last_p.end, p))
         self.normal.append(Quintic.between(last_n.t1, t1, last_n.end, n))
-        self._stacked = None
 
 
 @numba.njit(cache=True)
-def _reference(t, p_times, p_coeffs, p_start, p_end, n_times, n_coeffs, n_start, n_end):
-    """A path's reference at ``t``: the blade centre and its velocity, the normal vector
-    normalised, n = x/‖x‖, and the angular velocity ω = n × ṅ with ṅ = (ẋ − n (n·ẋ))/‖x‖
-    (compiled: it runs every tick; np.dot as numpy's own, so the numbers are the same)."""
-    p, v = piecewise_at(t, p_times, p_coeffs, p_start, p_end)
-    x, xd = piecewise_at(t, n_times, n_coeffs, n_start, n_end)
+def _reference(t, p_t0, p_t1, p_block, n_t0, n_t1, n_block):
+    """A path's reference at ``t`` from its segments in force (position and normal vector):
+    the blade centre and its velocity, the normal n = x/‖x‖ and the angular velocity
+    ω = n × ṅ with ṅ = (ẋ − n (n·ẋ))/‖x‖ (compiled: it runs every tick; np.dot as numpy's
+    own, so the numbers are the same)."""
+    p, v = segment_at(t, p_t0, p_t1, p_block)
+    x, xd = segment_at(t, n_t0, n_t1, n_block)
     m = math.sqrt(np.dot(x, x))
     n = x / m
     nd = (xd - n * np.dot(n, xd)) / m

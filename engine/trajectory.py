@@ -18,10 +18,11 @@ _SAMPLES = np.linspace(0.0, 1.0, 33)
 
 
 @numba.njit(cache=True)
-def _coefficients(T, p0, v0, a0, p1, v1, a1):
-    """c_0 … c_5 of the quintic from (p0, v0, a0) to (p1, v1, a1) over T (compiled: it runs
-    at every re-plan)."""
-    c = np.empty((6, p0.size))
+def _segment(T, p0, v0, a0, p1, v1, a1):
+    """The quintic from (p0, v0, a0) to (p1, v1, a1) over T as one (12, d) block: c_0 … c_5,
+    then the start's and the end's position, velocity and acceleration (compiled: it runs at
+    every re-plan; one block is what :func:`segment_at` reads)."""
+    c = np.empty((12, p0.size))
     for i in range(p0.size):
         c0, c1, c2 = p0[i], v0[i], a0[i] / 2.0
         d = p1[i] - (c0 + c1 * T + c2 * T**2)
@@ -31,6 +32,8 @@ def _coefficients(T, p0, v0, a0, p1, v1, a1):
         c[3, i] = (10 * d - 4 * e * T + 0.5 * f * T**2) / T**3
         c[4, i] = (-15 * d + 7 * e * T - f * T**2) / T**4
         c[5, i] = (6 * d - 3 * e * T + 0.5 * f * T**2) / T**5
+        c[6, i], c[7, i], c[8, i] = p0[i], v0[i], a0[i]
+        c[9, i], c[10, i], c[11, i] = p1[i], v1[i], a1[i]
     return c
 
 
@@ -53,20 +56,15 @@ def _evaluate(c, tau):
 
 
 @numba.njit(cache=True)
-def piecewise_at(t, times, coeffs, start, end):
-    """Position and velocity at ``t`` of a chain of quintics stacked by :func:`stack`: the
-    first segment that ends after ``t`` (else the last), as :meth:`Quintic.at` has it
-    (compiled: a racket's reference is read every tick)."""
-    k = times.shape[0] - 1
-    for i in range(times.shape[0]):
-        if t < times[i, 1]:
-            k = i
-            break
-    if t <= times[k, 0]:
-        return start[k, 0].copy(), start[k, 1].copy()
-    if t >= times[k, 1]:
-        return end[k, 0] + end[k, 1] * (t - times[k, 1]), end[k, 1].copy()
-    p, v, _ = _evaluate(coeffs[k], t - times[k, 0])
+def segment_at(t, t0, t1, block):
+    """Position and velocity at ``t`` of the segment over [t0, t1] given by its ``block``
+    (:func:`_segment`), as :meth:`Quintic.at` has it (compiled: a racket's reference is read
+    every tick)."""
+    if t <= t0:
+        return block[6].copy(), block[7].copy()
+    if t >= t1:
+        return block[9] + block[10] * (t - t1), block[10].copy()
+    p, v, _ = _evaluate(block[:6], t - t0)
     return p, v
 
 
@@ -91,16 +89,21 @@ class Quintic:
 
     t0: float
     t1: float
-    coeffs: np.ndarray
-    """(6, d): c_0 … c_5"""
+    block: np.ndarray
+    """(12, d): c_0 … c_5, then the start's and the end's p, v, a (see :func:`_segment`)"""
     start: State
     end: State
 
     @classmethod
     def between(cls, t0: float, t1: float, start: State, end: State) -> Quintic:
         T = max(t1 - t0, 1e-6)
-        c = _coefficients(T, start.p, start.v, start.a, end.p, end.v, end.a)
+        c = _segment(T, start.p, start.v, start.a, end.p, end.v, end.a)
         return cls(t0, t0 + T, c, start, end)
+
+    @property
+    def coeffs(self) -> np.ndarray:
+        """(6, d): c_0 … c_5"""
+        return self.block[:6]
 
     @property
     def duration(self) -> float:
@@ -134,13 +137,3 @@ def rest_to_rest_time(distance: float, v_max: float, a_max: float) -> float:
     if distance <= 0.0:
         return 0.0
     return max(15.0 / 8.0 * distance / v_max, np.sqrt(10.0 / np.sqrt(3.0) * distance / a_max))
-
-
-def stack(segments: list[Quintic]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(times (k, 2), coefficients (k, 6, d), start and end states (k, 3, d)) of a chain of
-    segments, for :func:`piecewise_at`."""
-    times = np.array([(s.t0, s.t1) for s in segments])
-    coeffs = np.stack([s.coeffs for s in segments])
-    start = np.stack([(s.start.p, s.start.v, s.start.a) for s in segments])
-    end = np.stack([(s.end.p, s.end.v, s.end.a) for s in segments])
-    return times, coeffs, start, end
