@@ -131,6 +131,7 @@ def bench_tick(seconds: float) -> None:
             "planner",
             "refs",
             "controller",
+            "build",
             "count",
         )
     }
@@ -143,6 +144,7 @@ def bench_tick(seconds: float) -> None:
     _timed(sim.planner, "references", parts["refs"])
     for ctrl in sim.controllers:
         _timed(ctrl, "step", parts["controller"])
+        _timed(ctrl.fast, "build", parts["build"])
     _timed(sim, "_drops_and_launches", parts["count"])
     _timed(sim.metrics, "racket_contacts", parts["count"])
     sim.run(seconds)
@@ -168,6 +170,7 @@ def bench_tick(seconds: float) -> None:
     row("planner update (per frame)", parts["planner"], 0)
     row("planner references (per tick)", parts["refs"], 1)
     row("controller step, QP build + solve (per arm)", parts["controller"], 2)
+    row("QP build (compiled kernel, per arm)", parts["build"], 2)
     row("one QP solve", m.qp_ns, 2)
     row("counting (contacts, drops, launches)", parts["count"], 1)
 
