@@ -5,12 +5,17 @@
 Everything here is closed form: the discrete transition used by the Kalman filter, the state
 after a time t, when a ball descends through a height, and the launch velocity of a throw.
 Air drag is deliberately absent: it exists only in the world, never in the controller's model.
+
+The pieces the planner and the observer evaluate many times per camera frame are compiled
+(numba), also so that their compiled kernels can call them; they do the same floating-point
+operations in the same order as the numpy code they replaced, so runs are unchanged.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -27,11 +32,14 @@ def discrete_model(dt: float) -> tuple[np.ndarray, np.ndarray]:
     return F, B
 
 
+@numba.njit(cache=True)
 def propagate(p: np.ndarray, v: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position [m] and velocity [m/s] after ``t`` [s] of free flight."""
+    """Position [m] and velocity [m/s] after ``t`` [s] of free flight (``v`` may be (k, 3):
+    k velocities at once)."""
     return p + v * t + 0.5 * GRAVITY * t * t, v + GRAVITY * t
 
 
+@numba.njit(cache=True)
 def descent_time(p: np.ndarray, v: np.ndarray, z: float) -> float | None:
     """Time [s] from now until the ball *descends* through height ``z``, or None if never.
 
@@ -49,6 +57,18 @@ def descent_time(p: np.ndarray, v: np.ndarray, z: float) -> float | None:
 def throw_velocity(p0: np.ndarray, p1: np.ndarray, flight_time: float) -> np.ndarray:
     """Velocity [m/s] that carries a ball from ``p0`` to ``p1`` in ``flight_time`` [s]."""
     return (p1 - p0 - 0.5 * GRAVITY * flight_time**2) / flight_time
+
+
+@numba.njit(cache=True)
+def throw_velocities(p0: np.ndarray, p1: np.ndarray, flight_times: np.ndarray) -> np.ndarray:
+    """:func:`throw_velocity` for k flight times at once: (k, 3) [m/s] (compiled, for the
+    planner's candidate flight times; the square is f·f where the scalar one uses Python's
+    ``**``, which may differ from it in the last bit)."""
+    out = np.empty((flight_times.size, 3))
+    for i in range(flight_times.size):
+        f = flight_times[i]
+        out[i] = (p1 - p0 - 0.5 * GRAVITY * (f * f)) / f
+    return out
 
 
 def apex_flight_time(p0: np.ndarray, p1: np.ndarray, apex_height: float) -> float:
@@ -69,6 +89,7 @@ def sample(p: np.ndarray, v: np.ndarray, duration: float, n: int) -> np.ndarray:
     return p + v * t + 0.5 * GRAVITY * t * t
 
 
+@numba.njit(cache=True)
 def closest_approach(
     p1: np.ndarray,
     v1: np.ndarray,
@@ -77,20 +98,29 @@ def closest_approach(
     v2: np.ndarray,
     t2: float,
     t_from: float,
-    t_to: float | np.ndarray,
-) -> float | np.ndarray:
+    t_to: np.ndarray,
+) -> np.ndarray:
     """Smallest distance [m] between two balls in free flight over [t_from, t_to]: ball i is
     at p_i with velocity v_i at time t_i. Both fall with the same g, so their relative motion
     is uniform, r(t) = r₀ + w (t − t_from), and the closest point has a closed form.
 
-    ``v1`` may be (k, 3) and ``t_to`` (k,): k candidate throws of ball 1 at once."""
-    v1 = np.atleast_2d(v1)
-    s1, s2 = t_from - t1, t_from - t2
-    r0 = (p1 + v1 * s1 + 0.5 * GRAVITY * s1 * s1) - (p2 + v2 * s2 + 0.5 * GRAVITY * s2 * s2)
-    w = (v1 + GRAVITY * s1) - (v2 + GRAVITY * s2)
-    span = np.maximum(np.asarray(t_to, dtype=float) - t_from, 0.0)
-    ww = np.einsum("ij,ij->i", w, w)
-    tau = np.where(ww > 1e-12, -np.einsum("ij,ij->i", r0, w) / np.maximum(ww, 1e-12), 0.0)
-    tau = np.clip(tau, 0.0, span)
-    d = np.linalg.norm(r0 + w * tau[:, None], axis=1)
-    return d if d.size > 1 else float(d[0])
+    ``v1`` is (k, 3) and ``t_to`` (k,): k candidate throws of ball 1 at once (compiled: the
+    planner asks it for every candidate flight time against every other ball's path at every
+    frame). The dot products are summed as numpy's einsum did, (x₀ + x₂) + x₁, and the norm
+    left to right, so that the distances are bit-identical to the numpy version's."""
+    b1, u1 = propagate(p1, v1, t_from - t1)
+    b2, u2 = propagate(p2, v2, t_from - t2)
+    r0 = b1 - b2
+    w = u1 - u2
+    d = np.empty(v1.shape[0])
+    for i in range(v1.shape[0]):
+        r, u = r0[i], w[i]
+        ww = (u[0] * u[0] + u[2] * u[2]) + u[1] * u[1]
+        tau = 0.0
+        if ww > 1e-12:
+            tau = -((r[0] * u[0] + r[2] * u[2]) + r[1] * u[1]) / ww
+        span = max(t_to[i] - t_from, 0.0)
+        tau = min(max(tau, 0.0), span)
+        q = r + u * tau
+        d[i] = math.sqrt((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2])
+    return d

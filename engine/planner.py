@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import flight, impact
+from . import fastplan, flight, impact
 from .kinematics import ArmState, Reference, joint_acceleration_ratio
 from .observer import BallEstimate
 from .params import PlannerParams
@@ -72,6 +72,29 @@ class Arrival:
     lane: int
     distance: float
     """horizontal distance from the nearest nominal point [m]"""
+
+
+@dataclass
+class FlightSegments:
+    """Free-flight pieces of the balls' paths, as arrays: ball ``track[i]`` is at ``p[i]``
+    with velocity ``v[i]`` at ``t[i]`` and flies freely until ``until[i]``."""
+
+    track: np.ndarray
+    p: np.ndarray
+    v: np.ndarray
+    t: np.ndarray
+    until: np.ndarray
+
+    @classmethod
+    def of(cls, rows: list[tuple[int, np.ndarray, np.ndarray, float, float]]) -> FlightSegments:
+        """From (track, p, v, t, until) rows."""
+        return cls(
+            np.array([r[0] for r in rows], dtype=np.int64),
+            np.array([r[1] for r in rows], dtype=float).reshape(-1, 3),
+            np.array([r[2] for r in rows], dtype=float).reshape(-1, 3),
+            np.array([r[3] for r in rows], dtype=float),
+            np.array([r[4] for r in rows], dtype=float),
+        )
 
 
 @dataclass
@@ -256,7 +279,7 @@ class Planner:
         self.owners: dict[int, int] = {}
         """the racket each track was last given to"""
         self._states: list[ArmState] | None = None
-        self._segments: list = []
+        self._segments = FlightSegments.of([])
         """the balls' predicted free flights (see :meth:`_flight_segments`)"""
         self.alpha = params.alpha
         """α of eq. (3) in the last plans (given with each update: the observer owns it)"""
@@ -272,11 +295,8 @@ class Planner:
             a.rest_time = params.rest_time_s
             a.freeze_time = params.freeze_time_s
             a.rest = pattern.rest_point(a.index)
-        # nominal points grouped by height: one descent computation per height
-        self._heights = []
-        for pts in pattern.points:
-            zs = np.unique(pts[:, 2])
-            self._heights.append([(float(z), np.flatnonzero(pts[:, 2] == z)) for z in zs])
+        # the distinct heights of each racket's nominal points: one descent computation each
+        self._heights = [np.unique(pts[:, 2]) for pts in pattern.points]
 
     def reset(self) -> None:
         for a in self.arms:
@@ -312,18 +332,12 @@ class Planner:
     def _arrival(self, est: BallEstimate, arm: int) -> Arrival | None:
         """Where and when ``est`` descends through racket ``arm``'s impact height(s), at the
         nominal point nearest to where it comes down."""
-        best = None
-        for z, lanes in self._heights[arm]:
-            dt = flight.descent_time(est.p, est.v, z)
-            if dt is None:
-                continue
-            p, v = flight.propagate(est.p, est.v, dt)
-            d = self.pattern.points[arm][lanes, :2] - p[:2]
-            dist = np.sqrt((d * d).sum(axis=1))
-            k = int(np.argmin(dist))
-            if best is None or dist[k] < best.distance:
-                best = Arrival(est.track, arm, est.t + dt, p, v, int(lanes[k]), float(dist[k]))
-        return best
+        dt, p, v, lane, dist = fastplan.arrival(
+            est.p, est.v, self._heights[arm], self.pattern.points[arm]
+        )
+        if lane < 0:
+            return None
+        return Arrival(est.track, arm, est.t + dt, p, v, lane, dist)
 
     def predict_arrivals(self, estimates: list[BallEstimate]) -> list[Arrival]:
         """Each confirmed track's next arrival at the racket whose nominal points are nearest,
@@ -431,29 +445,18 @@ class Planner:
                 t_e, p_e = a.t + F, self.pattern.points[there][a.lane]
             expected_t.append(t_e)
             expected_need.append(move_time(pp, p_e, target) + pp.timing_margin_s)
-        segments = [s for s in self._segments if s[0] != arr.track]
-        if adjust <= 0.0 or not (expected_t or segments):
+        segments = self._segments
+        if adjust <= 0.0 or not (expected_t or np.any(segments.track != arr.track)):
             return F
-        t_e = np.array(expected_t) if expected_t else np.zeros(0)
-        need = np.array(expected_need) if expected_need else np.zeros(0)
+        t_e = np.array(expected_t, dtype=float)
+        need = np.array(expected_need, dtype=float)
 
         def assess(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             """(timing room [s], clearance [m]) of each flight time in ``f``."""
-            if t_e.size:
-                room = np.min(np.abs(t_e[None, :] - (arr.t + f)[:, None]) - need[None, :], axis=1)
-            else:
-                room = np.full(f.size, np.inf)
-            clear = np.full(f.size, np.inf)
-            if segments:
-                v_out = (target - arr.p - 0.5 * flight.GRAVITY * (f**2)[:, None]) / f[:, None]
-                for _, p2, v2, t2, t_end in segments:
-                    if t_end <= arr.t:
-                        continue
-                    d = flight.closest_approach(
-                        arr.p, v_out, arr.t, p2, v2, t2, arr.t, np.minimum(arr.t + f, t_end)
-                    )
-                    clear = np.minimum(clear, d)
-            return room, clear
+            s = segments
+            return fastplan.room_and_clearance(
+                f, arr.t, arr.p, target, t_e, need, arr.track, s.track, s.p, s.v, s.t, s.until
+            )
 
         gap = pp.ball_clearance_m
         if previous is not None and previous.track == arr.track:
@@ -516,16 +519,16 @@ class Planner:
 
     def _flight_segments(
         self, t: float, estimates: list[BallEstimate], arrivals: list[Arrival]
-    ) -> list[tuple[int, np.ndarray, np.ndarray, float, float]]:
-        """Where the balls will be: (track, p, v, t, until) free-flight pieces — each track
-        from its estimate until its next arrival at a racket, and the throws already planned
-        (from their impact for their flight time)."""
+    ) -> FlightSegments:
+        """Where the balls will be: free-flight pieces — each track from its estimate until its
+        next arrival at a racket, and the throws already planned (from their impact for their
+        flight time)."""
         due = {a.track: a.t for a in arrivals}
-        out = [(e.track, e.p, e.v, e.t, due.get(e.track, e.t + 1.0)) for e in estimates]
+        rows = [(e.track, e.p, e.v, e.t, due.get(e.track, e.t + 1.0)) for e in estimates]
         for a in self.arms:
             plan = a.plan
             if plan is not None:
-                out.append(
+                rows.append(
                     (
                         plan.track,
                         plan.ball_hit,
@@ -534,7 +537,7 @@ class Planner:
                         plan.t_hit + plan.flight_time,
                     )
                 )
-        return out
+        return FlightSegments.of(rows)
 
     def _reachable(self, arm: ArmPlanner, t: float, plan: HitPlan, *, keep: bool) -> bool:
         """Whether the racket can get from its reference now to ``plan`` within the racket
