@@ -545,7 +545,8 @@ class Planner:
         acceleration limits at its current pose. The ball it is already after keeps it while
         it needs no more than ``keep_margin`` times that."""
         pp = self.params
-        speed, accel = arm.approach(t, plan).peaks()
+        approach = arm.approach(t, plan)
+        speed, accel = fastplan.peaks(approach.coeffs, approach.duration)
         f = pp.keep_margin if keep else 1.0
         if speed > f * pp.racket_speed_limit:
             return False
