@@ -19,10 +19,14 @@ post-impact detections fall outside the gate and restart the track as above.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from filterpy.kalman import KalmanFilter
+from numba import types
+from numba.extending import intrinsic
 
 from .flight import GRAVITY, discrete_model, propagate
 from .impact import rebound, rebound_jacobian
@@ -50,6 +54,109 @@ class BallEstimate:
     """time of the last modelled racket impact [s]"""
 
 
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a·b + c rounded once (LLVM's fma)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a·b of two 3-vectors rounded as numpy's ``a @ b`` is (OpenBLAS: fused multiply-adds in
+    index order), so that the compiled decisions below are the numpy code's to the bit."""
+    return _fma(a[2], b[2], _fma(a[1], b[1], a[0] * b[0]))
+
+
+@numba.njit(cache=True)
+def _count_until(times: np.ndarray, count: int, t: float) -> int:
+    """Logical index just past the last sample at or before ``t`` of a ring buffer holding the
+    last samples of ``count`` (binary search)."""
+    n = times.size
+    lo, hi = count - min(count, n), count
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if times[mid % n] <= t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@numba.njit(cache=True)
+def _blade_crossing(
+    p: np.ndarray,
+    v: np.ndarray,
+    t0: float,
+    t1: float,
+    times: np.ndarray,
+    centres: np.ndarray,
+    normals: np.ndarray,
+    velocities: np.ndarray,
+    count: int,
+    blade_radius: float,
+    contact_offset: float,
+    speed_bound: float,
+) -> int:
+    """Ring-buffer slot of the first sample in (t0, t1] at which the free-flight path (p, v
+    at t0, eq. (1)) has crossed one racket's blade plane (ball centre from more than
+    ``contact_offset`` in front to at most that), within ``blade_radius`` of the blade centre
+    and moving towards the blade; −1 if none. The racket's samples are those of a
+    `RacketHistory` (``count`` recorded so far). Compiled: it runs for every track at every
+    frame and every estimate."""
+    if count == 0:
+        return -1
+    n = times.size
+    speed = math.sqrt(_dot(v, v)) + 10.0 * (t1 - t0)  # the ball's fastest in the interval
+    last = (count - 1) % n
+    d = p - centres[last]
+    # a racket moves slower than speed_bound; its newest sample may be up to (t_last − t0) old
+    lag = max(times[last] - t0, 0.0)
+    reach = blade_radius + contact_offset + speed * (t1 - t0) + speed_bound * lag + 0.02
+    if _dot(d, d) > reach * reach:
+        return -1  # too far from this racket to meet it in the interval
+    # the samples in [last sample ≤ t0, t1]
+    first = max(_count_until(times, count, t0) - 1, count - min(count, n))
+    end = _count_until(times, count, t1)
+    above = False
+    for j in range(first, end):
+        k = j % n
+        b, vb = propagate(p, v, times[k] - t0)
+        rel = b - centres[k]
+        nrm = normals[k]
+        s = ((rel[0] * nrm[0] + rel[2] * nrm[2]) + rel[1] * nrm[1]) - contact_offset
+        if j > first and above and s <= 0.0:
+            lateral = rel - _dot(rel, nrm) * nrm
+            approaching = _dot(vb - velocities[k], nrm) < 0.0
+            if approaching and math.sqrt(_dot(lateral, lateral)) <= blade_radius:
+                return k
+        above = s > 0.0
+    return -1
+
+
+@numba.njit(cache=True)
+def _mahalanobis(points: np.ndarray, centres: np.ndarray, inverses: np.ndarray) -> np.ndarray:
+    """Squared Mahalanobis distances (tracks, detections) of each detection from each track's
+    predicted position ``centres`` (t, 3), with the inverse innovation covariances
+    ``inverses`` (t, 3, 3): dᵀ S⁻¹ d summed as numpy's einsum did (terms (d_j S_jk) d_k in
+    row-major order), so the gating is bit-identical."""
+    out = np.empty((centres.shape[0], points.shape[0]))
+    for t in range(centres.shape[0]):
+        S = inverses[t]
+        for i in range(points.shape[0]):
+            d = points[i] - centres[t]
+            m2 = 0.0
+            for j in range(3):
+                for k in range(3):
+                    m2 += d[j] * S[j, k] * d[k]
+            out[t, i] = m2
+    return out
+
+
 class RacketHistory:
     """Ring buffer of one racket's blade centre, normal and velocity (controller side)."""
 
@@ -67,25 +174,6 @@ class RacketHistory:
         self.n[k] = state.R_racket[:, 2]
         self.v[k] = state.v_racket
         self.i += 1
-
-    def _count_until(self, t: float) -> int:
-        """Logical index just past the last sample at or before ``t`` (binary search)."""
-        lo, hi = self.i - min(self.i, _HISTORY), self.i
-        times = self.t
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if times[mid % _HISTORY] <= t:
-                lo = mid + 1
-            else:
-                hi = mid
-        return lo
-
-    def window(self, t0: float, t1: float) -> np.ndarray:
-        """Indices (oldest first) of the samples in [last sample ≤ t0, t1]."""
-        oldest = self.i - min(self.i, _HISTORY)
-        first = max(self._count_until(t0) - 1, oldest)
-        last = self._count_until(t1)
-        return np.arange(first, last) % _HISTORY
 
 
 class Track:
@@ -168,46 +256,28 @@ class Observer:
     def _find_impact(
         self, p: np.ndarray, v: np.ndarray, t0: float, t1: float
     ) -> tuple[float, int, np.ndarray, np.ndarray] | None:
-        """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]."""
+        """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]:
+        (time, racket, its normal and velocity then)."""
         best = None
-        speed = float(np.sqrt(v @ v)) + 10.0 * (t1 - t0)  # the ball's fastest in the interval
         for a, hist in enumerate(self.rackets):
-            if hist.i == 0:
-                continue
-            last = (hist.i - 1) % _HISTORY
-            d = p - hist.p[last]
-            # a racket moves slower than racket_speed_bound; its newest sample may be up to
-            # (t_last − t0) old
-            lag = max(hist.t[last] - t0, 0.0)
-            reach = (
-                self.blade_radius
-                + self.contact_offset
-                + speed * (t1 - t0)
-                + self.params.racket_speed_bound * lag
-                + 0.02
+            k = _blade_crossing(
+                p,
+                v,
+                t0,
+                t1,
+                hist.t,
+                hist.p,
+                hist.n,
+                hist.v,
+                hist.i,
+                self.blade_radius,
+                self.contact_offset,
+                self.params.racket_speed_bound,
             )
-            if float(d @ d) > reach * reach:
-                continue  # too far from this racket to meet it in the interval
-            idx = hist.window(t0, t1)
-            if len(idx) < 2:
-                continue
-            tau = (hist.t[idx] - t0)[:, None]
-            b = p + v * tau + 0.5 * GRAVITY * tau * tau
-            rel = b - hist.p[idx]
-            nrm = hist.n[idx]
-            s = np.einsum("ij,ij->i", rel, nrm) - self.contact_offset
-            crossing = (s[:-1] > 0.0) & (s[1:] <= 0.0)
-            if not crossing.any():
-                continue
-            for k in np.flatnonzero(crossing) + 1:
-                lateral = rel[k] - (rel[k] @ nrm[k]) * nrm[k]
-                vb = v + GRAVITY * tau[k, 0]
-                approaching = (vb - hist.v[idx[k]]) @ nrm[k] < 0.0
-                if approaching and np.linalg.norm(lateral) <= self.blade_radius:
-                    tk = float(hist.t[idx[k]])
-                    if best is None or tk < best[0]:
-                        best = (tk, a, nrm[k].copy(), hist.v[idx[k]].copy())
-                    break
+            if k >= 0:
+                tk = float(hist.t[k])
+                if best is None or tk < best[0]:
+                    best = (tk, a, hist.n[k].copy(), hist.v[k].copy())
         return best
 
     def _advance(self, track: Track, t1: float) -> None:
@@ -254,17 +324,17 @@ class Observer:
         for tr in self.tracks:
             if tr.t < t_capture:
                 self._advance(tr, t_capture)
-        # gating: Mahalanobis distance of every (track, detection) pair
+        # gating: Mahalanobis distance of every (track, detection) pair, all tracks at once
+        # (frames out of order cannot happen; be safe: a track ahead of the frame is left out)
+        live = [ti for ti, tr in enumerate(self.tracks) if tr.t <= t_capture + 1e-9]
         pairs = []
-        for ti, tr in enumerate(self.tracks):
-            if tr.t > t_capture + 1e-9:  # frames out of order cannot happen; be safe
-                continue
-            S = tr.kf.P[:3, :3] + self._R
-            Sinv = np.linalg.inv(S)
-            d = points - tr.kf.x[:3]
-            m2 = np.einsum("ij,jk,ik->i", d, Sinv, d)
-            for di in np.flatnonzero(m2 <= p.gate**2):
-                pairs.append((m2[di], ti, di))
+        if live and len(points):
+            kfs = [self.tracks[ti].kf for ti in live]
+            S = np.array([kf.P[:3, :3] for kf in kfs]) + self._R
+            x = np.array([kf.x[:3] for kf in kfs])
+            m2 = _mahalanobis(points, x, np.linalg.inv(S))
+            for li, di in zip(*np.nonzero(m2 <= p.gate**2), strict=True):
+                pairs.append((m2[li, di], live[li], di))
         pairs.sort()
         used_t, used_d = set(), set()
         for _, ti, di in pairs:
