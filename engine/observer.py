@@ -15,6 +15,9 @@ a short history of each racket's pose and velocity. With ``impact = "model"``, w
 track's predicted path crosses a racket blade the filter applies eq. (3) at that instant (with
 the model's α) and inflates its covariance; with ``"reinit"`` it does nothing special, the
 post-impact detections fall outside the gate and restart the track as above.
+
+The per-frame geometry (the gating's distances, the search for blade crossings) is compiled;
+the filter math stays filterpy's.
 """
 
 from __future__ import annotations
@@ -67,8 +70,9 @@ def _fma(typingctx, a, b, c):
 
 @numba.njit(cache=True)
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """a·b of two 3-vectors rounded as numpy's ``a @ b`` is (OpenBLAS: fused multiply-adds in
-    index order), so that the compiled decisions below are the numpy code's to the bit."""
+    """a·b of two 3-vectors rounded as numpy's ``a @ b`` rounds it (OpenBLAS: fused
+    multiply-adds in index order), so that the compiled decisions below are the ones the numpy
+    version of them made, to the bit."""
     return _fma(a[2], b[2], _fma(a[1], b[1], a[0] * b[0]))
 
 
