@@ -5,8 +5,7 @@ and for each throw it plans the timing room and the clearance from the other bal
 candidate flight time (17 by default). In numpy that is many calls on arrays of three
 numbers, each costing far more in overhead than in arithmetic; these kernels do the same
 floating-point operations in the same order, so the plans are bit-identical. The flight
-formulas themselves are eq. (1)'s, in `engine.flight`. One exception to the bit-identity:
-:func:`peaks`.
+formulas themselves are eq. (1)'s, in `engine.flight`.
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ import numba
 import numpy as np
 
 from .flight import closest_approach, descent_time, propagate, throw_velocities
-from .trajectory import _SAMPLES, _evaluate
 
 
 @numba.njit(cache=True)
@@ -88,24 +86,3 @@ def room_and_clearance(
         d = closest_approach(p_hit, v_out, t_hit, seg_p[s], seg_v[s], seg_t[s], t_hit, until)
         clear = np.minimum(clear, d)
     return room, clear
-
-
-@numba.njit(cache=True)
-def peaks(coeffs: np.ndarray, duration: float) -> tuple[float, np.ndarray]:
-    """Largest ‖velocity‖ over a quintic segment of ``duration`` [s] with ``coeffs`` (6, 3),
-    and the acceleration of largest norm, at the same samples as `Quintic.peaks`.
-
-    Compiled, for the planner's reachability test of every candidate plan at every frame; the
-    samples are evaluated by Horner's rule (`engine.trajectory`'s evaluation) where
-    `Quintic.peaks` sums powers of τ, so the two can differ in the last bit. They are only
-    compared with the racket and joint limits, and the runs are the same."""
-    speed = -1.0
-    largest = -1.0
-    accel = np.zeros(3)
-    for s in _SAMPLES:
-        _, v, a = _evaluate(coeffs, s * duration)
-        speed = max(speed, math.sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]))
-        norm = math.sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2])
-        if norm > largest:
-            largest, accel = norm, a
-    return speed, accel

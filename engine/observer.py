@@ -28,8 +28,6 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 from filterpy.kalman import KalmanFilter
-from numba import types
-from numba.extending import intrinsic
 
 from .flight import GRAVITY, discrete_model, propagate
 from .impact import rebound, rebound_jacobian
@@ -57,23 +55,11 @@ class BallEstimate:
     """time of the last modelled racket impact [s]"""
 
 
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """a·b + c rounded once (LLVM's fma)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        return builder.fma(*args)
-
-    return sig, codegen
-
-
 @numba.njit(cache=True)
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """a·b of two 3-vectors rounded as numpy's ``a @ b`` rounds it (OpenBLAS: fused
-    multiply-adds in index order), so that the compiled decisions below are the ones the numpy
-    version of them made, to the bit."""
-    return _fma(a[2], b[2], _fma(a[1], b[1], a[0] * b[0]))
+    """a·b of two 3-vectors through the same BLAS call as numpy's ``a @ b``, so that the
+    compiled decisions below are the ones the numpy version of them made, to the bit."""
+    return np.dot(a, b)
 
 
 @numba.njit(cache=True)

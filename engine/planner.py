@@ -566,7 +566,7 @@ class Planner:
         it needs no more than ``keep_margin`` times that."""
         pp = self.params
         approach = arm.approach(t, plan)
-        speed, accel = fastplan.peaks(approach.coeffs, approach.duration)
+        speed, accel = approach.peaks()
         f = pp.keep_margin if keep else 1.0
         if speed > f * pp.racket_speed_limit:
             return False

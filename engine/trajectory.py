@@ -9,6 +9,7 @@ for an infinite acceleration, however often the planner changes its mind.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -68,6 +69,23 @@ def segment_at(t, t0, t1, block):
     return p, v
 
 
+@numba.njit(cache=True)
+def _peaks(coeffs, duration):
+    """Largest ‖velocity‖ over a segment of ``duration`` [s] and the acceleration of largest
+    norm, at :data:`_SAMPLES` (compiled: the planner checks every candidate plan's approach at
+    every frame)."""
+    speed = -1.0
+    largest = -1.0
+    accel = np.zeros(coeffs.shape[1])
+    for s in _SAMPLES:
+        _, v, a = _evaluate(coeffs, s * duration)
+        speed = max(speed, math.sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]))
+        norm = math.sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2])
+        if norm > largest:
+            largest, accel = norm, a
+    return speed, accel
+
+
 @dataclass(frozen=True)
 class State:
     """A point of a trajectory in ℝᵈ: position, velocity and acceleration."""
@@ -121,13 +139,7 @@ class Quintic:
     def peaks(self) -> tuple[float, np.ndarray]:
         """Largest ‖velocity‖ over the segment, and the acceleration of largest norm (sampled
         finely)."""
-        tau = _SAMPLES * self.duration
-        powers = tau[:, None] ** np.arange(5)  # (samples, 5): 1, τ, …, τ⁴
-        c = self.coeffs
-        vel = (powers * np.arange(1.0, 6.0)) @ c[1:]
-        acc = (powers[:, :4] * np.array([2.0, 6.0, 12.0, 20.0])) @ c[2:]
-        norms = np.linalg.norm(acc, axis=1)
-        return float(np.max(np.linalg.norm(vel, axis=1))), acc[int(np.argmax(norms))]
+        return _peaks(self.coeffs, self.duration)
 
 
 def rest_to_rest_time(distance: float, v_max: float, a_max: float) -> float:

@@ -2,6 +2,7 @@
 definitions' numbers (the runs are bit-identical to them)."""
 
 import numpy as np
+import pytest
 
 from engine.planner import Path
 from engine.rotations import cross
@@ -43,3 +44,15 @@ def test_the_reference_kernel_is_the_readable_formula_bit_for_bit():
         ref = path.reference(t)
         for got, want in ((ref.p, ps.p), (ref.v, ps.v), (ref.n, n), (ref.omega, cross(n, n_dot))):
             assert np.array_equal(got, want)
+
+
+def test_the_peaks_of_a_rest_to_rest_move_are_the_closed_form_ones():
+    """A rest-to-rest quintic over distance d in T peaks at 15/8 d/T (at T/2, a sample) and
+    10/√3 d/T² (between samples: within 1 %), along the move."""
+    d, T = np.array([0.3, -0.2, 0.1]), 0.4
+    q = Quintic.between(1.0, 1.0 + T, State.at_rest(np.zeros(3)), State.at_rest(d))
+    speed, accel = q.peaks()
+    dist = float(np.linalg.norm(d))
+    assert speed == pytest.approx(15 / 8 * dist / T, rel=1e-12)
+    assert float(np.linalg.norm(accel)) == pytest.approx(10 / np.sqrt(3) * dist / T**2, rel=0.01)
+    assert abs(float(accel @ d)) == pytest.approx(float(np.linalg.norm(accel)) * dist, rel=1e-9)
