@@ -16,8 +16,10 @@ track's predicted path crosses a racket blade the filter applies eq. (3) at that
 the model's α) and inflates its covariance; with ``"reinit"`` it does nothing special, the
 post-impact detections fall outside the gate and restart the track as above.
 
-The per-frame geometry (the gating's distances, the search for blade crossings) is compiled;
-the filter math stays filterpy's.
+The per-frame geometry (the gating's distances, the search for blade crossings) is compiled,
+and so is the filter's step: filterpy's ``KalmanFilter`` holds each track's state, but its
+``predict`` and ``update`` are replaced by kernels doing the same operations (see
+:func:`_kalman_update`), because they were measured to dominate the frame.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from .params import ObserverParams
 from .stats import Reservoir
 
 _H = np.hstack((np.eye(3), np.zeros((3, 3))))
+_I = np.eye(6)
 _HISTORY = 512
 """racket samples kept (0.5 s at 1 kHz: longer than any frame's latency)"""
 
@@ -60,6 +63,39 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
     """a·b of two 3-vectors through the same BLAS call as numpy's ``a @ b``, so that the
     compiled decisions below are the ones the numpy version of them made, to the bit."""
     return np.dot(a, b)
+
+
+@numba.njit(cache=True)
+def _kalman_predict(
+    x: np.ndarray, P: np.ndarray, F: np.ndarray, B: np.ndarray, Q: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """filterpy's ``KalmanFilter.predict(u, B, F, Q)``: x = F x + B u, P = F P Fᵀ + Q (its
+    fading-memory factor is 1 here). See :func:`_kalman_update`."""
+    return np.dot(F, x) + np.dot(B, u), np.dot(np.dot(F, P), F.T) + Q
+
+
+@numba.njit(cache=True)
+def _kalman_update(
+    x: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """filterpy's ``KalmanFilter.update(z, R)`` on (x, P): the gain K = P Hᵀ S⁻¹ with
+    S = H P Hᵀ + R, x + K (z − H x), and the covariance in Joseph form,
+    (I − K H) P (I − K H)ᵀ + K R Kᵀ.
+
+    The same products in the same order as filterpy's, each through the same BLAS routine
+    (gemm, gemv), and S⁻¹ by LAPACK's gesv against the identity as numpy's ``inv`` computes
+    it, so the results are filterpy's to the bit (tests/test_observer.py checks it); what is
+    left out is filterpy's bookkeeping (reshaping and deep-copying z, saving priors and
+    posteriors, the attributes of every intermediate). Compiled because the filter's steps
+    were measured to dominate the frame: filterpy's update took 35 µs and its predict 12 µs
+    (three balls: about half of ``on_frame``), these take 5 µs and 3 µs."""
+    y = z - np.dot(H, x)
+    PHT = np.dot(P, H.T)
+    SI = np.linalg.solve(np.dot(H, PHT) + R, np.eye(z.size))
+    K = np.dot(PHT, SI)
+    x = x + np.dot(K, y)
+    I_KH = _I - np.dot(K, H)
+    return x, np.dot(np.dot(I_KH, P), I_KH.T) + np.dot(np.dot(K, R), K.T)
 
 
 @numba.njit(cache=True)
@@ -299,7 +335,10 @@ class Observer:
         if dt <= 0.0:
             return
         F, B, Q = self._model(dt)
-        kf.predict(u=GRAVITY, B=B, F=F, Q=Q)
+        kf.x, kf.P = _kalman_predict(kf.x, kf.P, F, B, Q, GRAVITY)
+
+    def _update(self, kf: KalmanFilter, z: np.ndarray) -> None:
+        kf.x, kf.P = _kalman_update(kf.x, kf.P, z, kf.H, self._R)
 
     # -- inputs --------------------------------------------------------------------------------
 
@@ -333,7 +372,7 @@ class Observer:
             used_t.add(ti)
             used_d.add(di)
             tr = self.tracks[ti]
-            tr.kf.update(points[di], R=self._R)
+            self._update(tr.kf, points[di])
             tr.t_seen = t_capture
             tr.updates += 1
         for di in range(len(points)):
@@ -353,7 +392,7 @@ class Observer:
                 tr = self.tracks[near[1]]
                 tr.kf.P = tr.kf.P + np.diag([0.0] * 3 + [p.init_velocity_std**2] * 3)
                 tr.kf.P[:3, :3] += np.eye(3) * near[0] ** 2
-                tr.kf.update(points[di], R=self._R)
+                self._update(tr.kf, points[di])
                 tr.t_seen = t_capture
                 tr.updates += 1
                 used_t.add(near[1])

@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
+from filterpy.kalman import KalmanFilter
 
-from engine.flight import propagate
-from engine.observer import Observer
+from engine.flight import GRAVITY, discrete_model, propagate
+from engine.observer import _H, Observer, _kalman_predict, _kalman_update
 from engine.params import ObserverParams, Params, VisionParams, with_value
 from engine.simulation import Simulation
 from engine.vision import Camera
@@ -154,3 +155,23 @@ def test_observer_measures_the_worlds_alpha_and_can_learn_it():
     learning.run(12.0)
     assert learning.summary()["alpha"]["model"] == pytest.approx(0.765, abs=0.02)
     assert learning.planner.alpha == learning.observer.alpha
+
+
+def test_compiled_filter_steps_are_filterpys_to_the_bit():
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        kf = KalmanFilter(dim_x=6, dim_z=3)
+        kf.x = rng.normal(size=6) * 10 ** rng.uniform(-2, 1)
+        A = rng.normal(size=(6, 6)) * 10 ** rng.uniform(-3, 0)
+        kf.P = A @ A.T + np.eye(6) * 1e-9
+        kf.H = _H
+        F, B = discrete_model(rng.uniform(1e-4, 0.05))
+        Q = np.diag(rng.uniform(0.0, 1e-3, size=6))
+        R = np.eye(3) * 10 ** rng.uniform(-8, -2)
+        z = kf.x[:3] + rng.normal(size=3) * 10 ** rng.uniform(-4, 0)
+        x, P = _kalman_predict(kf.x, kf.P, F, B, Q, GRAVITY)
+        kf.predict(u=GRAVITY, B=B, F=F, Q=Q)
+        assert np.array_equal(x, kf.x) and np.array_equal(P, kf.P)
+        x, P = _kalman_update(x, P, z, _H, R)
+        kf.update(z, R=R)
+        assert np.array_equal(x, kf.x) and np.array_equal(P, kf.P)
