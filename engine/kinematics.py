@@ -75,11 +75,20 @@ def joint_acceleration_ratio(state: ArmState, a: np.ndarray) -> float:
     the blade centre by ``a`` [m/s²]: max_i |θ̈_i|/θ̈_max,i for the θ̈ = W J_vᵀ (J_v W J_vᵀ)⁻¹ a
     that spreads the effort over the joints by their limits (W = diag(θ̈_max²)); the normal
     is left free, and velocity-dependent terms are neglected."""
-    Jv = state.J[:3]
-    W = state.ddq_max**2
+    return _joint_acceleration_ratio(state.J, state.ddq_max, a)
+
+
+@numba.njit(cache=True)
+def _joint_acceleration_ratio(J: np.ndarray, ddq_max: np.ndarray, a: np.ndarray) -> float:
+    """:func:`joint_acceleration_ratio` from the Jacobian and the limits (compiled: the planner
+    asks it for every candidate plan at every frame). The products go through the same BLAS
+    routines as numpy's ``@`` and the solve through LAPACK's gesv as numpy's, so the ratio is
+    the numpy expression's to the bit (tests/test_kinematics.py checks it)."""
+    Jv = J[:3]
+    W = ddq_max**2
     JW = Jv * W
-    qdd = JW.T @ np.linalg.solve(JW @ Jv.T, a)
-    return float(np.max(np.abs(qdd) / state.ddq_max))
+    qdd = np.dot(JW.T, np.linalg.solve(np.dot(JW, Jv.T), a))
+    return np.max(np.abs(qdd) / ddq_max)
 
 
 def skew_stack(z: np.ndarray) -> np.ndarray:

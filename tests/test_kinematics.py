@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from engine.kinematics import (
+    _joint_acceleration_ratio,
     jacobian_derivatives,
     manipulability,
     manipulability_gradient,
@@ -105,3 +106,15 @@ def test_normal_error_is_the_quaternion_vector_part():
         # rotation about +y by `angle`: vector part sin(angle/2)·ŷ, in the blade plane
         np.testing.assert_allclose(e, [0.0, np.sin(angle / 2), 0.0], atol=1e-12)
         assert abs(e @ n) < 1e-12
+
+
+def test_compiled_joint_acceleration_ratio_is_the_numpy_expressions_to_the_bit():
+    rng = np.random.default_rng(4)
+    for n in (6, 7):
+        for _ in range(2000):
+            J = rng.normal(size=(6, n)) * rng.uniform(0.1, 2.0)
+            ddq_max = rng.uniform(1.0, 50.0, size=n)
+            a = rng.normal(size=3) * 10 ** rng.uniform(-1, 2)
+            JW = J[:3] * ddq_max**2
+            qdd = JW.T @ np.linalg.solve(JW @ J[:3].T, a)
+            assert _joint_acceleration_ratio(J, ddq_max, a) == np.max(np.abs(qdd) / ddq_max)
