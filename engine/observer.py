@@ -165,22 +165,42 @@ def _blade_crossing(
 
 
 @numba.njit(cache=True)
-def _mahalanobis(points: np.ndarray, centres: np.ndarray, inverses: np.ndarray) -> np.ndarray:
+def _mahalanobis(points: np.ndarray, centres: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Squared Mahalanobis distances (tracks, detections) of each detection from each track's
-    predicted position ``centres`` (t, 3), with the inverse innovation covariances
-    ``inverses`` (t, 3, 3): dᵀ S⁻¹ d summed as numpy's einsum did (terms (d_j S_jk) d_k in
-    row-major order), so the gating is bit-identical."""
+    predicted position ``centres`` (t, 3), with the innovation covariances ``S`` (t, 3, 3):
+    dᵀ S⁻¹ d, S⁻¹ by LAPACK's gesv against the identity as numpy's ``inv`` has it, the terms
+    (d_j S⁻¹_jk) d_k summed in row-major order as numpy's einsum did, so the gating is
+    bit-identical."""
     out = np.empty((centres.shape[0], points.shape[0]))
     for t in range(centres.shape[0]):
-        S = inverses[t]
+        SI = np.linalg.solve(S[t], np.eye(3))
         for i in range(points.shape[0]):
             d = points[i] - centres[t]
             m2 = 0.0
             for j in range(3):
                 for k in range(3):
-                    m2 += d[j] * S[j, k] * d[k]
+                    m2 += d[j] * SI[j, k] * d[k]
             out[t, i] = m2
     return out
+
+
+@numba.njit(cache=True)
+def _duplicates(x: np.ndarray, distance: float, speed: float) -> np.ndarray:
+    """Which of the states ``x`` (t, 6), in order of precedence, duplicate one before them
+    that is not itself a duplicate: positions closer than ``distance`` and velocities closer
+    than ``speed`` (norms as numpy's, √(d·d) through BLAS's dot; compiled, it runs at every
+    frame)."""
+    dup = np.zeros(x.shape[0], dtype=np.bool_)
+    for i in range(x.shape[0]):
+        for j in range(i):
+            if dup[j]:
+                continue
+            d = x[i] - x[j]
+            p, v = d[:3], d[3:]
+            if math.sqrt(np.dot(p, p)) < distance and math.sqrt(np.dot(v, v)) < speed:
+                dup[i] = True
+                break
+    return dup
 
 
 class RacketHistory:
@@ -311,7 +331,7 @@ class Observer:
         kf = track.kf
         if self.params.impact == "model":
             x = kf.x
-            hit = self._find_impact(x[:3].copy(), x[3:].copy(), track.t, t1)
+            hit = self._find_impact(x[:3], x[3:], track.t, t1)
             if hit is not None:
                 t_hit, _arm, n, v_racket = hit
                 self._predict(kf, t_hit - track.t)
@@ -361,7 +381,7 @@ class Observer:
             kfs = [self.tracks[ti].kf for ti in live]
             S = np.array([kf.P[:3, :3] for kf in kfs]) + self._R
             x = np.array([kf.x[:3] for kf in kfs])
-            m2 = _mahalanobis(points, x, np.linalg.inv(S))
+            m2 = _mahalanobis(points, x, S)
             for li, di in zip(*np.nonzero(m2 <= p.gate**2), strict=True):
                 pairs.append((m2[li, di], live[li], di))
         pairs.sort()
@@ -436,19 +456,13 @@ class Observer:
         """Two tracks on one ball (same place, same velocity): keep the older."""
         if len(self.tracks) < 2:
             return
-        keep = []
-        for tr in sorted(self.tracks, key=lambda x: -x.updates):
-            dup = False
-            for other in keep:
-                d = tr.kf.x - other.kf.x
-                close = np.linalg.norm(d[:3]) < self.params.merge_distance_m
-                if close and np.linalg.norm(d[3:]) < self.params.merge_speed:
-                    dup = True
-                    break
-            if not dup:
-                keep.append(tr)
-        if len(keep) != len(self.tracks):
-            self.tracks = sorted(keep, key=lambda x: x.id)
+        ranked = sorted(self.tracks, key=lambda x: -x.updates)
+        p = self.params
+        dup = _duplicates(np.array([tr.kf.x for tr in ranked]), p.merge_distance_m, p.merge_speed)
+        if dup.any():
+            self.tracks = sorted(
+                (tr for tr, d in zip(ranked, dup, strict=True) if not d), key=lambda x: x.id
+            )
 
     # -- outputs -------------------------------------------------------------------------------
 
@@ -460,7 +474,7 @@ class Observer:
             if confirmed_only and not confirmed:
                 continue
             x = tr.kf.x
-            p, v = x[:3].copy(), x[3:].copy()
+            p, v = x[:3], x[3:]
             t_impact = tr.t_impact
             t0 = tr.t
             if self.params.impact == "model" and t > t0:

@@ -96,8 +96,9 @@ class State:
 
     @classmethod
     def at_rest(cls, p: np.ndarray) -> State:
-        z = np.zeros_like(p, dtype=float)
-        return cls(np.array(p, dtype=float), z, z)
+        p = np.array(p, dtype=float)
+        z = np.zeros(p.shape)
+        return cls(p, z, z)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,14 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from engine.flight import GRAVITY, discrete_model, propagate
-from engine.observer import _H, Observer, _kalman_predict, _kalman_update
+from engine.observer import (
+    _H,
+    Observer,
+    _duplicates,
+    _kalman_predict,
+    _kalman_update,
+    _mahalanobis,
+)
 from engine.params import ObserverParams, Params, VisionParams, with_value
 from engine.simulation import Simulation
 from engine.vision import Camera
@@ -175,3 +182,33 @@ def test_compiled_filter_steps_are_filterpys_to_the_bit():
         x, P = _kalman_update(x, P, z, _H, R)
         kf.update(z, R=R)
         assert np.array_equal(x, kf.x) and np.array_equal(P, kf.P)
+
+
+def test_compiled_gating_distances_are_numpys_to_the_bit():
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        t, n = rng.integers(1, 5), rng.integers(1, 6)
+        A = rng.normal(size=(t, 3, 3)) * 10 ** rng.uniform(-3, -1)
+        S = A @ A.transpose(0, 2, 1) + np.eye(3) * 1e-6
+        centres = rng.normal(size=(t, 3))
+        points = centres[0] + rng.normal(size=(n, 3)) * 0.05
+        m2 = _mahalanobis(points, centres, S)
+        for k in range(t):  # the observer's numpy gating, track by track
+            d = points - centres[k]
+            assert np.array_equal(m2[k], np.einsum("ij,jk,ik->i", d, np.linalg.inv(S[k]), d))
+
+
+def test_compiled_duplicates_are_the_numpy_norms_decisions():
+    rng = np.random.default_rng(6)
+    for _ in range(500):
+        x = rng.normal(size=(rng.integers(2, 6), 6)) * 0.05
+        dist, speed = rng.uniform(0.0, 0.15, size=2)
+        kept = []
+        for i in range(len(x)):
+            if not any(
+                np.linalg.norm(x[i, :3] - x[j, :3]) < dist
+                and np.linalg.norm(x[i, 3:] - x[j, 3:]) < speed
+                for j in kept
+            ):
+                kept.append(i)
+        assert np.flatnonzero(~_duplicates(x, dist, speed)).tolist() == kept
