@@ -1,0 +1,31 @@
+"""Compile the engine's numba kernels once, into numba's on-disk cache (``make install`` runs
+this): without it the first run of a fresh checkout stalls for about 25 s (this machine) at
+its first tick and its first camera frames while the kernels compile, and a dashboard opened
+then shows balls that do not move.
+
+    python -m engine.warmup
+
+It runs a short headless three-ball cascade, which calls every kernel of the default engine
+(controller, references, planner, observer, metrics); later runs load them from the cache.
+"""
+
+from __future__ import annotations
+
+import time
+
+from . import presets
+from .simulation import Simulation
+
+SECONDS = 1.5
+"""simulated: past the first camera frames, the first tracks and the first plans"""
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    print("engine: compiling its kernels into numba's cache (once per checkout) ...", flush=True)
+    Simulation(presets.load("three_ball_cascade"), seed=0).run(SECONDS)
+    print(f"engine: kernels ready ({time.perf_counter() - t0:.1f} s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
