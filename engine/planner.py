@@ -29,7 +29,7 @@ from .observer import BallEstimate
 from .params import PlannerParams
 from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
 from .rotations import rotate_towards
-from .trajectory import Quintic, State, segment_at
+from .trajectory import Quintic, State, segment_at, segment_block
 
 
 @dataclass
@@ -157,6 +157,44 @@ def _reference(t, p_t0, p_t1, p_block, n_t0, n_t1, n_block):
     return p, v, n, w
 
 
+@numba.njit(cache=True)
+def _hit_segments(
+    t, p, v, a, x, xd, xdd, t_hit, racket_hit, v_normal, n, follow, p_rest, n_rest, rest_time
+):
+    """A hit's path from the current reference (blade centre p, v, a; normal vector x, ẋ, ẍ)
+    at ``t``: the current state held, the approach to the impact point at ``t_hit`` moving
+    at ``v_normal`` along ``n``, the follow-through at that velocity for ``follow`` s, and the
+    return to rest in ``rest_time`` s. Returns the segments' (t0, t1) (4, 2) and the blocks of
+    the blade centre's and of the normal's quintics (4, 12, 3), exactly as four
+    :meth:`Path.then` steps from a held state make them (compiled: it runs at every re-plan,
+    at every camera frame)."""
+    zero = np.zeros(3)
+    v_hit = v_normal * n
+    after = racket_hit + v_hit * follow
+    ends = (t, t_hit, t_hit + follow, t_hit + follow + rest_time)
+    times = np.empty((4, 2))
+    position = np.empty((4, 12, 3))
+    normal = np.empty((4, 12, 3))
+    t0 = t
+    for k in range(4):
+        T = max(ends[k] - t0, 1e-6)
+        times[k, 0], times[k, 1] = t0, t0 + T
+        if k == 0:
+            position[k] = segment_block(T, p, v, a, p, v, a)
+            normal[k] = segment_block(T, x, xd, xdd, x, xd, xdd)
+        elif k == 1:
+            position[k] = segment_block(T, p, v, a, racket_hit, v_hit, zero)
+            normal[k] = segment_block(T, x, xd, xdd, n, zero, zero)
+        elif k == 2:
+            position[k] = segment_block(T, racket_hit, v_hit, zero, after, v_hit, zero)
+            normal[k] = segment_block(T, n, zero, zero, n, zero, zero)
+        else:
+            position[k] = segment_block(T, after, v_hit, zero, p_rest, zero, zero)
+            normal[k] = segment_block(T, n, zero, zero, n_rest, zero, zero)
+        t0 = t0 + T
+    return times, position, normal
+
+
 @dataclass
 class ArmPlanner:
     """The reference of one racket: plans are given to it, it turns them into motion.
@@ -216,17 +254,28 @@ class ArmPlanner:
     def _to_hit(self, t: float, plan: HitPlan) -> None:
         """From the current reference: approach, impact, follow-through, back to rest."""
         ps, ns = self._current(t)
-        self.path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
-        n = plan.normal
-        v_hit = plan.v_normal * n
-        zero = np.zeros(3)
-        self.path.then(plan.t_hit, State(plan.racket_hit, v_hit, zero), State.at_rest(n))
-        follow = self.swing_time / 2
-        after = State(plan.racket_hit + v_hit * follow, v_hit, zero)
-        self.path.then(plan.t_hit + follow, after, State.at_rest(n))
         p_rest, n_rest = self.rest_pose()
-        self.path.then(
-            plan.t_hit + follow + self.rest_time, State.at_rest(p_rest), State.at_rest(n_rest)
+        times, position, normal = _hit_segments(
+            t,
+            ps.p,
+            ps.v,
+            ps.a,
+            ns.p,
+            ns.v,
+            ns.a,
+            plan.t_hit,
+            plan.racket_hit,
+            plan.v_normal,
+            plan.normal,
+            self.swing_time / 2,
+            p_rest,
+            n_rest,
+            self.rest_time,
+        )
+        spans = times.tolist()
+        self.path = Path(
+            [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, position, strict=True)],
+            [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, normal, strict=True)],
         )
 
     def approach(self, t: float, plan: HitPlan) -> Quintic:

@@ -19,7 +19,7 @@ _SAMPLES = np.linspace(0.0, 1.0, 33)
 
 
 @numba.njit(cache=True)
-def _segment(T, p0, v0, a0, p1, v1, a1):
+def segment_block(T, p0, v0, a0, p1, v1, a1):
     """The quintic from (p0, v0, a0) to (p1, v1, a1) over T as one (12, d) block: c_0 … c_5,
     then the start's and the end's position, velocity and acceleration (compiled: it runs at
     every re-plan; one block is what :func:`segment_at` reads)."""
@@ -59,7 +59,7 @@ def _evaluate(c, tau):
 @numba.njit(cache=True)
 def segment_at(t, t0, t1, block):
     """Position and velocity at ``t`` of the segment over [t0, t1] given by its ``block``
-    (:func:`_segment`), as :meth:`Quintic.at` has it (compiled: a racket's reference is read
+    (:func:`segment_block`), as :meth:`Quintic.at` has it (compiled: a racket's reference is read
     every tick)."""
     if t <= t0:
         return block[6].copy(), block[7].copy()
@@ -109,20 +109,28 @@ class Quintic:
     t0: float
     t1: float
     block: np.ndarray
-    """(12, d): c_0 … c_5, then the start's and the end's p, v, a (see :func:`_segment`)"""
-    start: State
-    end: State
+    """(12, d): c_0 … c_5, then the start's and the end's p, v, a (see :func:`segment_block`)"""
 
     @classmethod
     def between(cls, t0: float, t1: float, start: State, end: State) -> Quintic:
         T = max(t1 - t0, 1e-6)
-        c = _segment(T, start.p, start.v, start.a, end.p, end.v, end.a)
-        return cls(t0, t0 + T, c, start, end)
+        c = segment_block(T, start.p, start.v, start.a, end.p, end.v, end.a)
+        return cls(t0, t0 + T, c)
 
     @property
     def coeffs(self) -> np.ndarray:
         """(6, d): c_0 … c_5"""
         return self.block[:6]
+
+    @property
+    def start(self) -> State:
+        b = self.block
+        return State(b[6], b[7], b[8])
+
+    @property
+    def end(self) -> State:
+        b = self.block
+        return State(b[9], b[10], b[11])
 
     @property
     def duration(self) -> float:

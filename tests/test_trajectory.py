@@ -56,3 +56,35 @@ def test_the_peaks_of_a_rest_to_rest_move_are_the_closed_form_ones():
     assert speed == pytest.approx(15 / 8 * dist / T, rel=1e-12)
     assert float(np.linalg.norm(accel)) == pytest.approx(10 / np.sqrt(3) * dist / T**2, rel=0.01)
     assert abs(float(accel @ d)) == pytest.approx(float(np.linalg.norm(accel)) * dist, rel=1e-9)
+
+
+def test_the_compiled_hit_path_is_the_chain_of_quintics_bit_for_bit():
+    """`_hit_segments` makes the four segments a held state and three `Path.then` steps make
+    (approach, follow-through, back to rest), times and blocks to the bit."""
+    from engine.planner import _hit_segments
+
+    rng = np.random.default_rng(6)
+    zero = np.zeros(3)
+    for _ in range(50):
+        ps, ns = _random_state(rng), _random_state(rng)
+        t = rng.uniform(0.0, 10.0)
+        t_hit = t + rng.choice(
+            [rng.uniform(-0.1, 0.0), rng.uniform(0.0, 1e-6), rng.uniform(0.05, 1)]
+        )
+        hit, n = rng.normal(size=3), rng.normal(size=3)
+        v_normal, follow, rest_time = rng.uniform(-2, 2), rng.uniform(0.0, 0.2), rng.uniform(0.1, 1)
+        p_rest, n_rest = rng.normal(size=3), rng.normal(size=3)
+        path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
+        v_hit = v_normal * n
+        path.then(t_hit, State(hit, v_hit, zero), State.at_rest(n))
+        path.then(t_hit + follow, State(hit + v_hit * follow, v_hit, zero), State.at_rest(n))
+        path.then(t_hit + follow + rest_time, State.at_rest(p_rest), State.at_rest(n_rest))
+        times, position, normal = _hit_segments(
+            t, ps.p, ps.v, ps.a, ns.p, ns.v, ns.a, t_hit, hit, v_normal, n, follow, p_rest,
+            n_rest, rest_time,
+        )  # fmt: skip
+        assert times.tolist() == [[q.t0, q.t1] for q in path.position]
+        assert [q.t1 for q in path.normal] == [q.t1 for q in path.position]
+        for k in range(4):
+            assert np.array_equal(position[k], path.position[k].block)
+            assert np.array_equal(normal[k], path.normal[k].block)
