@@ -59,13 +59,6 @@ class BallEstimate:
 
 
 @numba.njit(cache=True)
-def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """a·b of two 3-vectors through the same BLAS call as numpy's ``a @ b``, so that the
-    compiled decisions below are the ones the numpy version of them made, to the bit."""
-    return np.dot(a, b)
-
-
-@numba.njit(cache=True)
 def _kalman_predict(
     x: np.ndarray, P: np.ndarray, F: np.ndarray, B: np.ndarray, Q: np.ndarray, u: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -137,13 +130,13 @@ def _blade_crossing(
     if count == 0:
         return -1
     n = times.size
-    speed = math.sqrt(_dot(v, v)) + 10.0 * (t1 - t0)  # the ball's fastest in the interval
+    speed = math.sqrt(np.dot(v, v)) + 10.0 * (t1 - t0)  # the ball's fastest in the interval
     last = (count - 1) % n
     d = p - centres[last]
     # a racket moves slower than speed_bound; its newest sample may be up to (t_last − t0) old
     lag = max(times[last] - t0, 0.0)
     reach = blade_radius + contact_offset + speed * (t1 - t0) + speed_bound * lag + 0.02
-    if _dot(d, d) > reach * reach:
+    if np.dot(d, d) > reach * reach:
         return -1  # too far from this racket to meet it in the interval
     # the samples in [last sample ≤ t0, t1]
     first = max(_count_until(times, count, t0) - 1, count - min(count, n))
@@ -156,9 +149,9 @@ def _blade_crossing(
         nrm = normals[k]
         s = ((rel[0] * nrm[0] + rel[2] * nrm[2]) + rel[1] * nrm[1]) - contact_offset
         if j > first and above and s <= 0.0:
-            lateral = rel - _dot(rel, nrm) * nrm
-            approaching = _dot(vb - velocities[k], nrm) < 0.0
-            if approaching and math.sqrt(_dot(lateral, lateral)) <= blade_radius:
+            lateral = rel - np.dot(rel, nrm) * nrm
+            approaching = np.dot(vb - velocities[k], nrm) < 0.0
+            if approaching and math.sqrt(np.dot(lateral, lateral)) <= blade_radius:
                 return k
         above = s > 0.0
     return -1

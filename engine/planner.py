@@ -29,7 +29,7 @@ from .observer import BallEstimate
 from .params import PlannerParams
 from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
 from .rotations import rotate_towards
-from .trajectory import Quintic, State, segment_at, segment_block
+from .trajectory import Quintic, State, segment_block, state_at
 
 
 @dataclass
@@ -113,23 +113,21 @@ class Path:
             [Quintic.between(t, t, State.at_rest(n), State.at_rest(n))],
         )
 
-    @staticmethod
-    def _at(segments: list[Quintic], t: float) -> State:
-        for seg in segments:
+    def _in_force(self, t: float) -> int:
+        """Index of the segment that gives the reference at ``t``: the first that ends after
+        ``t``, else the last (the position's and the normal's segments share their times)."""
+        for i, seg in enumerate(self.position):
             if t < seg.t1:
-                return seg.at(t)
-        return segments[-1].at(t)
+                return i
+        return len(self.position) - 1
 
     def state(self, t: float) -> tuple[State, State]:
         """(position state, normal-vector state) at ``t``."""
-        return self._at(self.position, t), self._at(self.normal, t)
+        k = self._in_force(t)
+        return self.position[k].at(t), self.normal[k].at(t)
 
     def reference(self, t: float) -> Reference:
-        k = len(self.position) - 1
-        for i, seg in enumerate(self.position):  # the segment in force (as :meth:`_at`)
-            if t < seg.t1:
-                k = i
-                break
+        k = self._in_force(t)
         p, n = self.position[k], self.normal[k]
         return Reference(*_reference(t, p.t0, p.t1, p.block, n.t0, n.t1, n.block))
 
@@ -146,14 +144,12 @@ def _reference(t, p_t0, p_t1, p_block, n_t0, n_t1, n_block):
     the blade centre and its velocity, the normal n = x/‖x‖ and the angular velocity
     ω = n × ṅ with ṅ = (ẋ − n (n·ẋ))/‖x‖ (compiled: it runs every tick; np.dot as numpy's
     own, so the numbers are the same)."""
-    p, v = segment_at(t, p_t0, p_t1, p_block)
-    x, xd = segment_at(t, n_t0, n_t1, n_block)
+    p, v, _ = state_at(t, p_t0, p_t1, p_block)
+    x, xd, _ = state_at(t, n_t0, n_t1, n_block)
     m = math.sqrt(np.dot(x, x))
     n = x / m
     nd = (xd - n * np.dot(n, xd)) / m
-    w = np.array(
-        (n[1] * nd[2] - n[2] * nd[1], n[2] * nd[0] - n[0] * nd[2], n[0] * nd[1] - n[1] * nd[0])
-    )
+    w = np.cross(n, nd)
     return p, v, n, w
 
 
@@ -614,8 +610,7 @@ class Planner:
         acceleration limits at its current pose. The ball it is already after keeps it while
         it needs no more than ``keep_margin`` times that."""
         pp = self.params
-        approach = arm.approach(t, plan)
-        speed, accel = approach.peaks()
+        speed, accel = arm.approach(t, plan).peaks()
         f = pp.keep_margin if keep else 1.0
         if speed > f * pp.racket_speed_limit:
             return False

@@ -22,7 +22,7 @@ _SAMPLES = np.linspace(0.0, 1.0, 33)
 def segment_block(T, p0, v0, a0, p1, v1, a1):
     """The quintic from (p0, v0, a0) to (p1, v1, a1) over T as one (12, d) block: c_0 … c_5,
     then the start's and the end's position, velocity and acceleration (compiled: it runs at
-    every re-plan; one block is what :func:`segment_at` reads)."""
+    every re-plan; one block is what :func:`state_at` reads)."""
     c = np.empty((12, p0.size))
     for i in range(p0.size):
         c0, c1, c2 = p0[i], v0[i], a0[i] / 2.0
@@ -57,16 +57,16 @@ def _evaluate(c, tau):
 
 
 @numba.njit(cache=True)
-def segment_at(t, t0, t1, block):
-    """Position and velocity at ``t`` of the segment over [t0, t1] given by its ``block``
-    (:func:`segment_block`), as :meth:`Quintic.at` has it (compiled: a racket's reference is read
-    every tick)."""
+def state_at(t, t0, t1, block):
+    """Position, velocity and acceleration at ``t`` of the segment over [t0, t1] given by its
+    ``block`` (:func:`segment_block`): before t0 its start, after t1 its end continued at
+    constant velocity, between them the quintic (compiled: a racket's reference is read every
+    tick)."""
     if t <= t0:
-        return block[6].copy(), block[7].copy()
+        return block[6].copy(), block[7].copy(), block[8].copy()
     if t >= t1:
-        return block[9] + block[10] * (t - t1), block[10].copy()
-    p, v, _ = _evaluate(block[:6], t - t0)
-    return p, v
+        return block[9] + block[10] * (t - t1), block[10].copy(), np.zeros(block.shape[1])
+    return _evaluate(block[:6], t - t0)
 
 
 @numba.njit(cache=True)
@@ -137,13 +137,7 @@ class Quintic:
         return self.t1 - self.t0
 
     def at(self, t: float) -> State:
-        if t <= self.t0:
-            return self.start
-        if t >= self.t1:
-            e = self.end
-            dt = t - self.t1
-            return State(e.p + e.v * dt, e.v, np.zeros_like(e.a))
-        return State(*_evaluate(self.coeffs, t - self.t0))
+        return State(*state_at(t, self.t0, self.t1, self.block))
 
     def peaks(self) -> tuple[float, np.ndarray]:
         """Largest ‖velocity‖ over the segment, and the acceleration of largest norm (sampled

@@ -6,11 +6,21 @@ import pytest
 
 from engine.planner import Path
 from engine.rotations import cross
-from engine.trajectory import Quintic, State, segment_at
+from engine.trajectory import Quintic, State, _evaluate, state_at
 
 
 def _random_state(rng):
     return State(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3))
+
+
+def _readable_at(q, start, end, t):
+    """The segment's definition: its start before t0, its end continued at constant velocity
+    after t1, the polynomial between."""
+    if t <= q.t0:
+        return start
+    if t >= q.t1:
+        return State(end.p + end.v * (t - q.t1), end.v, np.zeros(3))
+    return State(*_evaluate(q.coeffs, t - q.t0))
 
 
 def test_a_quintic_joins_its_end_states_and_the_compiled_reader_agrees():
@@ -22,8 +32,8 @@ def test_a_quintic_joins_its_end_states_and_the_compiled_reader_agrees():
         np.testing.assert_allclose(start.p, a.p, atol=1e-9)
         np.testing.assert_allclose(end.v, b.v, atol=1e-6)
         for t in (q.t0 - 0.1, q.t0, *rng.uniform(q.t0, q.t1, 5), q.t1, q.t1 + 0.2):
-            want = q.at(t)
-            p, v = segment_at(t, q.t0, q.t1, q.block)
+            want = _readable_at(q, a, b, t)
+            p, v, _ = state_at(t, q.t0, q.t1, q.block)
             assert np.array_equal(p, want.p) and np.array_equal(v, want.v)
 
 
