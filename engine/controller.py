@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .fastqp import N_EQ, FastQP
+from .fastqp import FastQP, finish
 from .kinematics import ArmState, Reference
 from .limits import (
     BladeHeight,
@@ -113,24 +113,28 @@ class ArmController:
     def _step_compiled(
         self, state: ArmState, ref: Reference, other: ArmState | None
     ) -> tuple[np.ndarray, ControlInfo]:
-        """The same step through the compiled kernel (engine.fastqp) and DAQP's own form."""
+        """The same step through the compiled kernels (engine.fastqp) and DAQP's own form."""
         n = self.n
-        (H, f, C, upper, lower, sense), m = self.fast.build(
+        fast = self.fast
+        (H, f, C, upper, lower, sense), m = fast.build(
             state, ref, other, self.params, self.history, self.blade_radius
         )
-        bounds = Bounds(lower[:n], upper[:n])
-        fallbacks = self.fast.fallbacks
-        e = state.p_racket - ref.p
-        err = math.sqrt(e @ e)
-        if not self.fast.finite:
-            res_found, seconds, message, x = False, 0.0, "QP has non-finite data", None
-        else:
+        if fast.finite:
             res = self.solver.solve_daqp_form(H, f, C, upper, lower, sense)
-            res_found, seconds, message, x = res.found, res.seconds, res.message, res.x
-        if res_found and x is not None:
-            x = (x[:n], x[n : n + N_EQ], x[n + N_EQ :])
+            if res.found:
+                dq, a = np.empty(n), np.empty(n)
+                nu1, nu2, err = finish(
+                    res.x, lower, upper, self.history.u, self.dt, state.p_racket, ref.p, dq, a
+                )
+                self.history = CommandHistory(dq, a, self.dt)
+                return dq, ControlInfo(True, res.seconds, "", nu1, nu2, m, err, fast.fallbacks)
+            seconds, message = res.seconds, res.message
+        else:
+            seconds, message = 0.0, "QP has non-finite data"
+        e = state.p_racket - ref.p
+        bounds = Bounds(lower[:n], upper[:n])
         return self._conclude(
-            state, bounds, x if res_found else None, seconds, message, m, err, fallbacks
+            state, bounds, None, seconds, message, m, math.sqrt(e @ e), fast.fallbacks
         )
 
     def _conclude(

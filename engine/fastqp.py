@@ -282,6 +282,26 @@ def assemble(
     return m, finite, fallbacks
 
 
+@numba.njit(cache=True)
+def finish(x, lower, upper, u_prev, dt, p, ref_p, dq, a):
+    """The solved branch of ``ArmController._conclude``, compiled: ``dq`` ← the solution's θ̇
+    clipped to this tick's bounds (as np.minimum(np.maximum(θ̇, lower), upper)), ``a`` ←
+    (dq − u_prev)/dt; returns (‖ν₁‖, ‖ν₂‖, ‖p − p_ref‖)."""
+    n = dq.size
+    for i in range(n):
+        v = x[i]
+        lo = lower[i]
+        hi = upper[i]
+        v = v if v >= lo else lo
+        v = v if v <= hi else hi
+        dq[i] = v
+        a[i] = (v - u_prev[i]) / dt
+    nu1 = x[n : n + N_EQ]
+    nu2 = x[n + N_EQ :]
+    e = p - ref_p
+    return math.sqrt(np.dot(nu1, nu1)), math.sqrt(np.dot(nu2, nu2)), math.sqrt(np.dot(e, e))
+
+
 class FastQP:
     """Buffers and the call of :func:`assemble` for one arm (sizes fixed per other-arm case)."""
 

@@ -36,6 +36,16 @@ MIN_ARM_JOINTS = 6
 """the blade's position and normal take 5 of an arm's joints; below 6 nothing is left"""
 
 
+_JAC_ROWS = np.array([3, 4, 5, 0, 1, 2])
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice when it is a run of consecutive increasing integers."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
 class RobotError(ParamError):
     """The robot description cannot be loaded as the preset says."""
 
@@ -88,18 +98,23 @@ class DartArm:
     """columns of the racket's Jacobian that belong to the arm's dofs"""
 
     def __post_init__(self) -> None:
-        # DART's Jacobian rows are (ω, v); ours are (v, ω)
-        self._jac_index = np.ix_([3, 4, 5, 0, 1, 2], self.jac_columns)
+        # DART's Jacobian rows are (ω, v); ours are (v, ω). A run of consecutive indices is
+        # read as a slice (a third of a fancy index's cost; the values are the same).
+        self._dof_index = _as_slice(self.dofs)
+        self._jac_index = (_JAC_ROWS, _as_slice(self.jac_columns))
+        if isinstance(self._jac_index[1], np.ndarray):
+            self._jac_index = np.ix_(_JAC_ROWS, self.jac_columns)
 
     def read_state(self) -> ArmState:
         """The arm's joint state and the racket's kinematics, from the encoders (exact)."""
-        dq = self.skeleton.getVelocities()[self.dofs]
+        skel = self.skeleton
+        dq = skel.getVelocities()[self._dof_index]
         J = self.racket.getWorldJacobian(_ZERO)[self._jac_index]
         # getTransform() is the world transform too, at half getWorldTransform()'s binding cost
         T = self.racket.getTransform().matrix()
         twist = J @ dq
         return ArmState(
-            q=self.skeleton.getPositions()[self.dofs],
+            q=skel.getPositions()[self._dof_index],
             dq=dq,
             q_min=self.q_min,
             q_max=self.q_max,

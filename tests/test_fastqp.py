@@ -117,3 +117,32 @@ def test_a_reference_with_a_nan_brakes_instead_of_solving(world, solver):
     good = Reference(s.p_racket, np.zeros(3), s.normal, np.zeros(3))
     _, info = ctrl.step(arm.read_state(), good, world.arms[1].read_state())
     assert info.found  # the next sound problem is solved again
+
+
+def test_the_compiled_finish_is_the_readable_conclusion_bit_for_bit(world):
+    """fastqp.finish (the daqp path's end of a step) gives exactly what
+    ArmController._conclude gives for the same solution: the clipped command, the history's
+    acceleration, ‖ν₁‖, ‖ν₂‖ and the position error."""
+    from engine.fastqp import finish
+    from engine.limits import Bounds
+
+    rng = np.random.default_rng(11)
+    s = world.arms[0].read_state()
+    ctrl = ArmController(ControllerParams(), 7, blade_radius=0.075)
+    for _ in range(200):
+        x = rng.normal(scale=2.0, size=28)
+        lower = rng.uniform(-2.0, 0.0, 28)
+        upper = lower + rng.uniform(0.0, 2.0, 28)
+        u = rng.uniform(-2, 2, 7)
+        ref_p = s.p_racket + rng.normal(scale=0.05, size=3)
+        ctrl.history = CommandHistory(u.copy(), np.zeros(7), 0.001)
+        want, info = ctrl._conclude(
+            s, Bounds(lower[:7], upper[:7]), (x[:7], x[7:12], x[12:]), 0.0, "", 0.0, 0.0, 0
+        )
+        dq, a = np.empty(7), np.empty(7)
+        nu1, nu2, err = finish(x, lower, upper, u, 0.001, s.p_racket, ref_p, dq, a)
+        e = s.p_racket - ref_p
+        assert np.array_equal(dq, want)
+        assert np.array_equal(a, ctrl.history.a)
+        assert (nu1, nu2) == (info.nu1_norm, info.nu2_norm)
+        assert err == np.sqrt(e @ e)
