@@ -124,7 +124,7 @@ def _blade_crossing(
     """Ring-buffer slot of the first sample in (t0, t1] at which the free-flight path (p, v
     at t0, eq. (1)) has crossed one racket's blade plane (ball centre from more than
     ``contact_offset`` in front to at most that), within ``blade_radius`` of the blade centre
-    and moving towards the blade; −1 if none. The racket's samples are those of a
+    and moving towards the blade; −1 if none. The racket's samples are one row of a
     `RacketHistory` (``count`` recorded so far). Compiled: it runs for every track at every
     frame and every estimate."""
     if count == 0:
@@ -155,6 +155,33 @@ def _blade_crossing(
                 return k
         above = s > 0.0
     return -1
+
+
+@numba.njit(cache=True)
+def _first_crossing(
+    p, v, t0, t1, times, centres, normals, velocities, count, blade_radius, contact_offset, speed
+):
+    """(racket, ring-buffer slot) of the earliest :func:`_blade_crossing` over every racket of
+    a `RacketHistory` (the first racket on a tie), or (−1, −1)."""
+    best_a, best_k = -1, -1
+    for a in range(centres.shape[0]):
+        k = _blade_crossing(
+            p,
+            v,
+            t0,
+            t1,
+            times,
+            centres[a],
+            normals[a],
+            velocities[a],
+            count,
+            blade_radius,
+            contact_offset,
+            speed,
+        )
+        if k >= 0 and (best_a < 0 or times[k] < times[best_k]):
+            best_a, best_k = a, k
+    return best_a, best_k
 
 
 @numba.njit(cache=True)
@@ -197,21 +224,24 @@ def _duplicates(x: np.ndarray, distance: float, speed: float) -> np.ndarray:
 
 
 class RacketHistory:
-    """Ring buffer of one racket's blade centre, normal and velocity (controller side)."""
+    """Ring buffer of the rackets' blade centres, normals and velocities (controller side):
+    one time per sample, one row of samples per racket."""
 
-    def __init__(self) -> None:
+    def __init__(self, n_arms: int) -> None:
         self.t = np.full(_HISTORY, -np.inf)
-        self.p = np.zeros((_HISTORY, 3))
-        self.n = np.zeros((_HISTORY, 3))
-        self.v = np.zeros((_HISTORY, 3))
+        self.p = np.zeros((n_arms, _HISTORY, 3))
+        self.n = np.zeros((n_arms, _HISTORY, 3))
+        self.v = np.zeros((n_arms, _HISTORY, 3))
         self.i = 0
+        """samples recorded so far"""
 
-    def record(self, t: float, state: ArmState) -> None:
+    def record(self, t: float, states: list[ArmState]) -> None:
         k = self.i % _HISTORY
         self.t[k] = t
-        self.p[k] = state.p_racket
-        self.n[k] = state.R_racket[:, 2]
-        self.v[k] = state.v_racket
+        for a, state in enumerate(states):
+            self.p[a, k] = state.p_racket
+            self.n[a, k] = state.R_racket[:, 2]
+            self.v[a, k] = state.v_racket
         self.i += 1
 
 
@@ -266,7 +296,7 @@ class Observer:
 
     def reset(self) -> None:
         self.tracks: list[Track] = []
-        self.rackets = [RacketHistory() for _ in range(self.n_arms)]
+        self.rackets = RacketHistory(self.n_arms)
         self._next_id = 0
         self.frames = 0
         self.impacts_modelled = 0
@@ -297,27 +327,24 @@ class Observer:
     ) -> tuple[float, int, np.ndarray, np.ndarray] | None:
         """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]:
         (time, racket, its normal and velocity then)."""
-        best = None
-        for a, hist in enumerate(self.rackets):
-            k = _blade_crossing(
-                p,
-                v,
-                t0,
-                t1,
-                hist.t,
-                hist.p,
-                hist.n,
-                hist.v,
-                hist.i,
-                self.blade_radius,
-                self.contact_offset,
-                self.params.racket_speed_bound,
-            )
-            if k >= 0:
-                tk = float(hist.t[k])
-                if best is None or tk < best[0]:
-                    best = (tk, a, hist.n[k].copy(), hist.v[k].copy())
-        return best
+        h = self.rackets
+        a, k = _first_crossing(
+            p,
+            v,
+            t0,
+            t1,
+            h.t,
+            h.p,
+            h.n,
+            h.v,
+            h.i,
+            self.blade_radius,
+            self.contact_offset,
+            self.params.racket_speed_bound,
+        )
+        if a < 0:
+            return None
+        return float(h.t[k]), int(a), h.n[a, k].copy(), h.v[a, k].copy()
 
     def _advance(self, track: Track, t1: float) -> None:
         """Predict ``track`` to ``t1``, through a modelled impact if its path meets a racket."""
@@ -356,8 +383,7 @@ class Observer:
     # -- inputs --------------------------------------------------------------------------------
 
     def record_rackets(self, t: float, states: list[ArmState]) -> None:
-        for hist, s in zip(self.rackets, states, strict=True):
-            hist.record(t, s)
+        self.rackets.record(t, states)
 
     def on_frame(self, t_capture: float, points: np.ndarray) -> None:
         """Process one delivered camera frame (capture time ``t_capture`` [s])."""

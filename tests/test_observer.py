@@ -8,7 +8,10 @@ from engine.flight import GRAVITY, discrete_model, propagate
 from engine.observer import (
     _H,
     Observer,
+    RacketHistory,
+    _blade_crossing,
     _duplicates,
+    _first_crossing,
     _kalman_predict,
     _kalman_update,
     _mahalanobis,
@@ -212,3 +215,38 @@ def test_compiled_duplicates_are_the_numpy_norms_decisions():
             ):
                 kept.append(i)
         assert np.flatnonzero(~_duplicates(x, dist, speed)).tolist() == kept
+
+
+def test_one_search_over_both_rackets_finds_each_rackets_own_first_crossing():
+    """_first_crossing (one call for every racket) returns the earliest of the crossings
+    _blade_crossing finds racket by racket, the first racket on a tie, and none when no
+    racket is met."""
+    rng = np.random.default_rng(4)
+    found = 0
+    for trial in range(40):
+        hist = RacketHistory(2)
+        centres = rng.normal([[0.3, 0.0, 0.0], [-0.3, 0.0, 0.0]], 0.02, (2, 3))
+        rise = rng.uniform(0.2, 1.0, 2)  # blades rising into a falling ball's path
+        for k in range(300):
+            t = k * DT
+            for a in range(2):
+                hist.t[k] = t
+                hist.p[a, k] = centres[a] + [0.0, 0.0, rise[a] * t]
+                hist.n[a, k] = [0.0, 0.0, 1.0]
+                hist.v[a, k] = [0.0, 0.0, rise[a]]
+            hist.i += 1
+        side = trial % 3  # above the left racket, the right one, or neither
+        x = centres[side][0] if side < 2 else 0.0
+        p = np.array([x + rng.normal(0.0, 0.02), 0.0, 0.25])
+        v = np.array([0.0, 0.0, -1.0])
+        args = (0.075, 0.023, 3.0)
+        per_racket = [
+            _blade_crossing(p, v, 0.0, 0.29, hist.t, hist.p[a], hist.n[a], hist.v[a], hist.i, *args)
+            for a in range(2)
+        ]
+        hits = [(hist.t[k], a, k) for a, k in enumerate(per_racket) if k >= 0]
+        want = (min(hits)[1], min(hits)[2]) if hits else (-1, -1)
+        got = _first_crossing(p, v, 0.0, 0.29, hist.t, hist.p, hist.n, hist.v, hist.i, *args)
+        assert tuple(got) == want
+        found += bool(hits)
+    assert 20 <= found < 40  # both cases occur
