@@ -147,8 +147,7 @@ class Simulation:
             pts = np.array([world.ball_position(i) for i in active]).reshape(-1, 3)
             self.camera.capture(t, pts)
         frames = self.camera.deliver(t)
-        states = [arm.read_state() for arm in world.arms]
-        self.states = states
+        states = self.states
         self.observer.record_rackets(t, states)
         for fr in frames:
             self.observer.on_frame(fr.t_capture, fr.points)
@@ -170,6 +169,10 @@ class Simulation:
             world.command(i, dq)
         t_control = time.perf_counter_ns()
         contacts = world.step()
+        # the arms' state for the next tick, read now: nothing moves them between ticks, and
+        # right after the step DART's kinematics are still in the cache (measured: the read
+        # costs about half of what it does at the start of the next tick)
+        self.states = [arm.read_state() for arm in world.arms]
         if world.actuation == "torque":
             measured = self.metrics.measured
             for i, arm in enumerate(world.arms):
