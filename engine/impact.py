@@ -25,14 +25,18 @@ In both cases the racket's normal speed at impact follows from (3).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 
+@numba.njit(cache=True)
 def rebound(v_ball: np.ndarray, v_racket: np.ndarray, n: np.ndarray, alpha: float) -> np.ndarray:
     """Ball velocity just after the impact, eq. (3). ``n`` is the unit racket normal.
 
-    The tangential velocity is unchanged; along n the ball gains (1 + α)(v_n − ḃ_n)."""
-    return v_ball + (1.0 + alpha) * float((v_racket - v_ball) @ n) * n
+    The tangential velocity is unchanged; along n the ball gains (1 + α)(v_n − ḃ_n).
+    Compiled, so that the observer's kernels use this one form (np.dot is numpy's own `@`
+    here: the numbers are the same)."""
+    return v_ball + (1.0 + alpha) * np.dot(v_racket - v_ball, n) * n
 
 
 def rebound_jacobian(n: np.ndarray, alpha: float) -> np.ndarray:

@@ -185,6 +185,27 @@ def _first_crossing(
 
 
 @numba.njit(cache=True)
+def _extrapolate(
+    x, t0, t, model, alpha, times, centres, normals, velocities, count, radius, offset, speed
+):
+    """A track's state ``x`` at ``t0`` taken to ``t`` by eq. (1), through eq. (3) at the
+    first blade crossing on the way when ``model``: (p, v, time of that crossing or NaN)."""
+    p, v = x[:3], x[3:]
+    t_hit = np.nan
+    if model and t > t0:
+        a, k = _first_crossing(
+            p, v, t0, t, times, centres, normals, velocities, count, radius, offset, speed
+        )
+        if a >= 0:
+            t_hit = times[k]
+            p, v = propagate(p, v, t_hit - t0)
+            v = rebound(v, velocities[a, k], normals[a, k], alpha)
+            t0 = t_hit
+    p, v = propagate(p, v, t - t0)
+    return p, v, t_hit
+
+
+@numba.njit(cache=True)
 def _mahalanobis(points: np.ndarray, centres: np.ndarray, S: np.ndarray) -> np.ndarray:
     """Squared Mahalanobis distances (tracks, detections) of each detection from each track's
     predicted position ``centres`` (t, 3), with the innovation covariances ``S`` (t, 3, 3):
@@ -492,19 +513,23 @@ class Observer:
             confirmed = tr.updates >= self.params.confirm_detections
             if confirmed_only and not confirmed:
                 continue
-            x = tr.kf.x
-            p, v = x[:3], x[3:]
-            t_impact = tr.t_impact
-            t0 = tr.t
-            if self.params.impact == "model" and t > t0:
-                hit = self._find_impact(p, v, t0, t)
-                if hit is not None:
-                    t_hit, _a, n, v_r = hit
-                    p, v = propagate(p, v, t_hit - t0)
-                    v = rebound(v, v_r, n, self.alpha)
-                    t0 = t_hit
-                    t_impact = t_hit
-            p, v = propagate(p, v, t - t0)
+            h = self.rackets
+            p, v, t_hit = _extrapolate(
+                tr.kf.x,
+                tr.t,
+                t,
+                self.params.impact == "model",
+                self.alpha,
+                h.t,
+                h.p,
+                h.n,
+                h.v,
+                h.i,
+                self.blade_radius,
+                self.contact_offset,
+                self.params.racket_speed_bound,
+            )
+            t_impact = tr.t_impact if math.isnan(t_hit) else float(t_hit)
             std = float(np.sqrt(np.trace(tr.kf.P[:3, :3]) / 3.0))
             out.append(BallEstimate(tr.id, t, p, v, std, confirmed, t_impact))
         return out

@@ -5,12 +5,14 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from engine.flight import GRAVITY, discrete_model, propagate
+from engine.impact import rebound
 from engine.observer import (
     _H,
     Observer,
     RacketHistory,
     _blade_crossing,
     _duplicates,
+    _extrapolate,
     _first_crossing,
     _kalman_predict,
     _kalman_update,
@@ -250,3 +252,37 @@ def test_one_search_over_both_rackets_finds_each_rackets_own_first_crossing():
         assert tuple(got) == want
         found += bool(hits)
     assert 20 <= found < 40  # both cases occur
+
+
+def test_the_compiled_extrapolation_is_the_readable_chain_bit_for_bit():
+    """_extrapolate (one kernel per estimate) equals the chain it replaces: the observer's
+    racket search, eq. (1) to the crossing, eq. (3) there, eq. (1) on to the present."""
+    rng = np.random.default_rng(8)
+    obs = make_observer()
+    h = obs.rackets
+    for k in range(400):  # a rising left racket under the balls, a still right one
+        h.t[k] = k * DT
+        h.p[0, k] = [0.3, 0.0, 0.4 * k * DT]
+        h.p[1, k] = [-0.3, 0.0, 0.0]
+        h.n[:, k] = [0.0, 0.0, 1.0]
+        h.v[0, k] = [0.0, 0.0, 0.4]
+        h.i += 1
+    crossed = 0
+    for _ in range(60):
+        x = np.r_[rng.normal([0.3, 0.0, 0.3], [0.05, 0.05, 0.02]), rng.normal([0, 0, -1.5], 0.2)]
+        t0, t = 0.0, rng.uniform(0.1, 0.39)
+        p, v, t0_now = x[:3], x[3:], t0
+        hit = obs._find_impact(p, v, t0, t)
+        if hit is not None:
+            t_hit, _a, n, v_r = hit
+            p, v = propagate(p, v, t_hit - t0)
+            v = rebound(v, v_r, n, obs.alpha)
+            t0_now = t_hit
+            crossed += 1
+        p, v = propagate(p, v, t - t0_now)
+        bound = obs.params.racket_speed_bound
+        args = (h.t, h.p, h.n, h.v, h.i, obs.blade_radius, obs.contact_offset, bound)
+        got_p, got_v, got_t = _extrapolate(x, t0, t, True, obs.alpha, *args)
+        assert np.array_equal(got_p, p) and np.array_equal(got_v, v)
+        assert got_t == hit[0] if hit is not None else np.isnan(got_t)
+    assert 10 < crossed < 60  # both cases occur
