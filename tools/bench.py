@@ -164,7 +164,7 @@ def bench_tick(seconds: float) -> None:
     row("whole tick (world + control)", m.tick_ns, 1)
     row("control (camera, filters, planner, both QPs)", m.control_ns, 1)
     row("world step (DART)", parts["world"], 1)
-    row("state read (J, dJ, transforms; per arm)", parts["state"], 2)
+    row("state read (J, transforms; per arm)", parts["state"], 2)
     row("one ball filter per frame (associate, predict, update)", parts["filter"])
     row("observer estimates (per frame)", parts["estimates"], 0)
     row("planner update (per frame)", parts["planner"], 0)
