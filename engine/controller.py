@@ -120,7 +120,7 @@ class ArmController:
             state, ref, other, self.params, self.history, self.blade_radius
         )
         if fast.finite:
-            res = self.solver.solve_daqp_form(H, f, C, upper, lower, sense)
+            res = self.solver.solve_daqp_form(H, f, C, upper, lower, sense, same_H=fast.same_H)
             if res.found:
                 dq, a = np.empty(n), np.empty(n)
                 nu1, nu2, err = finish(

@@ -317,6 +317,11 @@ class FastQP:
         self.finite = True
         """whether the last build's objective and right-hand sides were all finite"""
         self._params: ControllerParams | None = None
+        self._h_params: dict[bool, ControllerParams] = {}
+        """per buffer set: the tree whose weights its H was last built from"""
+        self.same_H = False
+        """whether the last build's H is the one the build before it in the same buffers had
+        (the same weights: the solver may keep its factorisation)"""
         self._joint_w = np.ones(n)
 
     def layout(self, has_other: bool) -> tuple[int, int, int]:
@@ -382,6 +387,8 @@ class FastQP:
             self.other[0:3] = other.p_racket
             self.other[3:6] = other.p_wrist
         bufs = self._get(has_other)
+        self.same_H = self._h_params.get(has_other) is params
+        self._h_params[has_other] = params
         m, self.finite, self.fallbacks = assemble(
             state.J,
             state.q,

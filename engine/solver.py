@@ -9,7 +9,10 @@ warm-started; qpsolvers re-runs OSQP's setup on every call), ``daqp`` gets the c
 stacked the way it wants them (:func:`daqp_form`) and starts cold: with the previous solution
 as its primal start a solve took longer (median 26–28 µs against 16–19 µs cold over 3 s of
 the three-ball cascade, this machine), and the QP is strictly convex, so the solution is the
-same to rounding. The results are the same (tests/test_qp.py checks every solver against DAQP);
+same to rounding. The compiled path keeps one ``daqp.Model`` workspace per problem size and
+only updates its numbers, the Hessian's factorisation only when the weights change: 7.4 µs
+against ``daqp.solve``'s 9.3 µs (medians over 4000 problems of one arm), and the solutions
+bit for bit those of ``daqp.solve`` (tests/test_fastqp.py). The results are the same (tests/test_qp.py checks every solver against DAQP);
 ``tools/bench.py`` measures the times.
 """
 
@@ -50,6 +53,8 @@ class QPSolver:
                 f"QP solver {name!r} is not installed (pip install qpsolvers[{name}])"
             )
         self.name = name
+        self._daqp: dict[tuple[int, int], object] = {}
+        """per problem size (variables, bounds + rows): a DAQP workspace"""
         self._x: np.ndarray | None = None
         self._osqp = None
         self._osqp_key: tuple | None = None
@@ -84,17 +89,32 @@ class QPSolver:
         upper: np.ndarray,
         lower: np.ndarray,
         sense: np.ndarray,
+        *,
+        same_H: bool = False,
     ) -> QPResult:
-        """Solve a problem already in DAQP's form (engine.fastqp fills it)."""
+        """Solve a problem already in DAQP's form (engine.fastqp fills it) in the workspace
+        for its size; ``same_H``: H is the one the last problem of this size had."""
         import daqp
 
         t0 = time.perf_counter()
+        key = (f.size, upper.size)
+        model = self._daqp.get(key)
         try:
-            x, _obj, exitflag, _info = daqp.solve(H, f, C, upper, lower, sense)
+            if model is None:
+                model = daqp.Model()
+                model.setup(H, f, C, upper, lower, sense)
+                self._daqp[key] = model
+            elif same_H:
+                model.update(f=f, A=C, bupper=upper, blower=lower, sense=sense)
+            else:
+                model.update(H=H, f=f, A=C, bupper=upper, blower=lower, sense=sense)
+            x, _obj, exitflag, _info = model.solve()
         except Exception as e:  # a solver's own error is a failed solve, not a crash
+            self._daqp.pop(key, None)
             return QPResult(None, False, time.perf_counter() - t0, f"{type(e).__name__}: {e}")
         dt = time.perf_counter() - t0
         if exitflag <= 0 or not np.isfinite(x).all():
+            self._daqp.pop(key, None)  # the next problem starts from a fresh workspace
             return QPResult(None, False, dt, f"daqp found no solution (exit flag {exitflag})")
         return QPResult(x, True, dt)
 

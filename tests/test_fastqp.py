@@ -146,3 +146,34 @@ def test_the_compiled_finish_is_the_readable_conclusion_bit_for_bit(world):
         assert np.array_equal(a, ctrl.history.a)
         assert (nu1, nu2) == (info.nu1_norm, info.nu2_norm)
         assert err == np.sqrt(e @ e)
+
+
+def test_the_kept_daqp_workspace_solves_as_daqp_solve_does_bit_for_bit(world):
+    """solve_daqp_form keeps a DAQP workspace per problem size and refactors H only when the
+    weights change: each solution is daqp.solve's for the same problem, bit for bit, through
+    changes of state, of weights and of problem size (with and without the other arm)."""
+    import daqp
+
+    from engine.solver import QPSolver
+
+    rng = np.random.default_rng(5)
+    arm, other_arm = world.arms
+    fast, solver = FastQP(7), QPSolver("daqp")
+    base = ControllerParams()
+    heavier = replace(base, w1=base.w1 * 3.0, w2=base.w2 * 0.5)
+    for k in range(60):
+        params = base if (k // 20) % 2 == 0 else heavier
+        q = arm.q_min + (arm.q_max - arm.q_min) * rng.uniform(0.05, 0.95, 7)
+        arm.set_positions(q)
+        s = arm.read_state()
+        other = other_arm.read_state() if k % 7 else None
+        ref = Reference(
+            s.p_racket + rng.normal(scale=0.03, size=3), np.zeros(3), s.normal, np.zeros(3)
+        )
+        last = CommandHistory(rng.uniform(-1, 1, 7), rng.uniform(-5, 5, 7), 0.001)
+        problem, _ = fast.build(s, ref, other, params, last, 0.075)
+        want = daqp.solve(*(a.copy() for a in problem))[0]
+        got = solver.solve_daqp_form(*problem, same_H=fast.same_H)
+        assert got.found
+        assert np.array_equal(got.x, want)
+    assert len(solver._daqp) == 2  # one workspace per size
