@@ -12,8 +12,8 @@ the three-ball cascade, this machine), and the QP is strictly convex, so the sol
 same to rounding. The compiled path keeps one ``daqp.Model`` workspace per problem size and
 only updates its numbers, the Hessian's factorisation only when the weights change: 7.4 µs
 against ``daqp.solve``'s 9.3 µs (medians over 4000 problems of one arm), and the solutions
-bit for bit those of ``daqp.solve`` (tests/test_fastqp.py). The results are the same (tests/test_qp.py checks every solver against DAQP);
-``tools/bench.py`` measures the times.
+bit for bit those of ``daqp.solve`` (tests/test_fastqp.py). The results are the same
+(tests/test_qp.py checks every solver against DAQP); ``tools/bench.py`` measures the times.
 """
 
 from __future__ import annotations
