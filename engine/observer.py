@@ -226,6 +226,33 @@ def _mahalanobis(points: np.ndarray, centres: np.ndarray, S: np.ndarray) -> np.n
 
 
 @numba.njit(cache=True)
+def _associate(points, centres, S, gate2):
+    """Nearest pairs first: the (track, detection) pairs within the gate (squared distances of
+    :func:`_mahalanobis` ≤ ``gate2``) taken in order of distance, ties by track then detection,
+    each track and detection at most once; (tracks, detections) in the order taken."""
+    m2 = _mahalanobis(points, centres, S)
+    nt, nd = m2.shape
+    flat = m2.ravel()
+    inside = np.flatnonzero(flat <= gate2)
+    order = inside[np.argsort(flat[inside], kind="mergesort")]
+    used_t = np.zeros(nt, dtype=np.bool_)
+    used_d = np.zeros(nd, dtype=np.bool_)
+    tracks = np.empty(min(nt, nd), dtype=np.int64)
+    dets = np.empty(min(nt, nd), dtype=np.int64)
+    k = 0
+    for f in order:
+        ti, di = f // nd, f % nd
+        if used_t[ti] or used_d[di]:
+            continue
+        used_t[ti] = True
+        used_d[di] = True
+        tracks[k] = ti
+        dets[k] = di
+        k += 1
+    return tracks[:k], dets[:k]
+
+
+@numba.njit(cache=True)
 def _duplicates(x: np.ndarray, distance: float, speed: float) -> np.ndarray:
     """Which of the states ``x`` (t, 6), in order of precedence, duplicate one before them
     that is not itself a duplicate: positions closer than ``distance`` and velocities closer
@@ -416,19 +443,16 @@ class Observer:
         # gating: Mahalanobis distance of every (track, detection) pair, all tracks at once
         # (frames out of order cannot happen; be safe: a track ahead of the frame is left out)
         live = [ti for ti, tr in enumerate(self.tracks) if tr.t <= t_capture + 1e-9]
-        pairs = []
+        used_t, used_d = set(), set()
+        pairs = ()
         if live and len(points):
             kfs = [self.tracks[ti].kf for ti in live]
             S = np.array([kf.P[:3, :3] for kf in kfs]) + self._R
             x = np.array([kf.x[:3] for kf in kfs])
-            m2 = _mahalanobis(points, x, S)
-            for li, di in zip(*np.nonzero(m2 <= p.gate**2), strict=True):
-                pairs.append((m2[li, di], live[li], di))
-        pairs.sort()
-        used_t, used_d = set(), set()
-        for _, ti, di in pairs:
-            if ti in used_t or di in used_d:
-                continue
+            lis, dis = _associate(points, x, S, p.gate**2)
+            pairs = zip(lis.tolist(), dis.tolist(), strict=True)
+        for li, di in pairs:
+            ti = live[li]
             used_t.add(ti)
             used_d.add(di)
             tr = self.tracks[ti]

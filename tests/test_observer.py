@@ -10,6 +10,7 @@ from engine.observer import (
     _H,
     Observer,
     RacketHistory,
+    _associate,
     _blade_crossing,
     _duplicates,
     _extrapolate,
@@ -286,3 +287,29 @@ def test_the_compiled_extrapolation_is_the_readable_chain_bit_for_bit():
         assert np.array_equal(got_p, p) and np.array_equal(got_v, v)
         assert got_t == hit[0] if hit is not None else np.isnan(got_t)
     assert 10 < crossed < 60  # both cases occur
+
+
+def test_the_compiled_association_takes_the_readable_nearest_pairs_first():
+    """_associate gives the pairs the readable rule gives: every (track, detection) pair
+    inside the gate, sorted by (distance, track, detection), taken greedily, each track and
+    detection once (with ties, duplicated tracks and more detections than tracks)."""
+    rng = np.random.default_rng(12)
+    for trial in range(300):
+        nt, nd = rng.integers(1, 6), rng.integers(1, 7)
+        centres = rng.normal(0.0, 0.05, (nt, 3))
+        if trial % 4 == 0 and nt > 1:
+            centres[1] = centres[0]  # two tracks on one ball: equal distances
+        points = np.vstack([centres[rng.integers(nt)] + rng.normal(0, 0.01, 3) for _ in range(nd)])
+        A = rng.normal(0.0, 0.01, (nt, 3, 3))
+        S = A @ A.transpose(0, 2, 1) + np.eye(3) * 1e-4
+        gate2 = 9.0
+        m2 = _mahalanobis(points, centres, S)
+        pairs = sorted((m2[t, d], t, d) for t, d in zip(*np.nonzero(m2 <= gate2), strict=True))
+        want, used_t, used_d = [], set(), set()
+        for _, t, d in pairs:
+            if t not in used_t and d not in used_d:
+                used_t.add(t)
+                used_d.add(d)
+                want.append((t, d))
+        tracks, dets = _associate(points, centres, S, gate2)
+        assert list(zip(tracks.tolist(), dets.tolist(), strict=True)) == want
