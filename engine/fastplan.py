@@ -15,7 +15,8 @@ import math
 import numba
 import numpy as np
 
-from .flight import closest_approach, descent_time, propagate, throw_velocities
+from .flight import GRAVITY, closest_approach, descent_time, propagate, throw_velocities
+from .trajectory import _peaks, segment_block, state_at
 
 
 @numba.njit(cache=True)
@@ -86,3 +87,198 @@ def room_and_clearance(
         d = closest_approach(p_hit, v_out, t_hit, seg_p[s], seg_v[s], seg_t[s], t_hit, until)
         clear = np.minimum(clear, d)
     return room, clear
+
+
+@numba.njit(cache=True)
+def norm(x: np.ndarray) -> float:
+    """‖x‖ as ``np.linalg.norm`` computes it for a vector: √(x·x), the dot product BLAS's
+    (numba's own norm calls BLAS's nrm2, which may differ in the last bit)."""
+    return math.sqrt(np.dot(x, x))
+
+
+@numba.njit(cache=True)
+def move_time(
+    p_from: np.ndarray, p_to: np.ndarray, swing_time: float, v_max: float, a_max: float
+) -> float:
+    """`engine.pattern.move_time` with the speed and acceleration ``v_max``, ``a_max``: the
+    swing plus the shortest quintic rest-to-rest move (`engine.trajectory.rest_to_rest_time`)."""
+    d = norm(p_to - p_from)
+    move = 0.0
+    if d > 0.0:
+        by_speed = 15.0 / 8.0 * d / v_max
+        by_accel = math.sqrt(10.0 / math.sqrt(3.0) * d / a_max)
+        move = by_accel if by_accel > by_speed else by_speed  # Python's max(by_speed, by_accel)
+    return swing_time + move
+
+
+@numba.njit(cache=True)
+def flight_time(
+    F: float,
+    t_hit: float,
+    p_hit: np.ndarray,
+    target: np.ndarray,
+    track: int,
+    there: int,
+    points_there: np.ndarray,
+    arr_track: np.ndarray,
+    arr_arm: np.ndarray,
+    arr_t: np.ndarray,
+    arr_p: np.ndarray,
+    arr_lane: np.ndarray,
+    seg_track: np.ndarray,
+    seg_p: np.ndarray,
+    seg_v: np.ndarray,
+    seg_t: np.ndarray,
+    seg_until: np.ndarray,
+    f_prev: float,
+    adjust: float,
+    offsets: np.ndarray,
+    min_flight_time: float,
+    gap: float,
+    margin: float,
+    swing_time: float,
+    v_max: float,
+    a_max: float,
+) -> float:
+    """`Planner._choose_flight_time` for the throw of ball ``track`` from ``p_hit`` at
+    ``t_hit`` to ``target`` at racket ``there`` (nominal points ``points_there``), nominal
+    flight time ``F``: the arrivals as arrays (``arr_*``), the free-flight pieces as
+    `FlightSegments`' arrays, the previous choice ``f_prev`` (NaN: none for this ball), the
+    largest change ``adjust`` and the candidates' ``offsets`` from F (linspace(−adjust,
+    adjust, grid))."""
+    m = arr_t.size
+    t_e = np.empty(m)
+    need = np.empty(m)
+    n = 0
+    for j in range(m):
+        if arr_track[j] == track:
+            continue
+        if arr_arm[j] == there:
+            t_e[n] = arr_t[j]
+            p_e = arr_p[j]
+        else:
+            t_e[n] = arr_t[j] + F
+            p_e = points_there[arr_lane[j]]
+        need[n] = move_time(p_e, target, swing_time, v_max, a_max) + margin
+        n += 1
+    if adjust <= 0.0 or not (n > 0 or np.any(seg_track != track)):
+        return F
+    t_e, need = t_e[:n], need[:n]
+    if not math.isnan(f_prev) and abs(f_prev - F) <= adjust + 1e-9:
+        room, clear = room_and_clearance(
+            np.array([f_prev]), t_hit, p_hit, target, t_e, need, track,
+            seg_track, seg_p, seg_v, seg_t, seg_until,
+        )  # fmt: skip
+        if room[0] >= 0.0 and clear[0] >= gap:
+            return f_prev  # hysteresis: keep a choice that still works
+    candidates = F + offsets
+    candidates = candidates[candidates > min_flight_time]
+    if candidates.size == 0:
+        return F
+    rooms, clears = room_and_clearance(
+        candidates, t_hit, p_hit, target, t_e, need, track,
+        seg_track, seg_p, seg_v, seg_t, seg_until,
+    )  # fmt: skip
+    # the first of the nearest to nominal that is ok; else the first clear one with the most
+    # room; else the first that passes farthest (np.argmin / np.argmax take the first)
+    best, best_i = math.inf, -1
+    for i in range(candidates.size):
+        if rooms[i] >= 0.0 and clears[i] >= gap and abs(candidates[i] - F) < best:
+            best, best_i = abs(candidates[i] - F), i
+    if best_i >= 0:
+        return candidates[best_i]
+    for i in range(candidates.size):
+        if clears[i] >= gap and (best_i < 0 or rooms[i] > rooms[best_i]):
+            best_i = i
+    if best_i >= 0:
+        return candidates[best_i]
+    return candidates[np.argmax(clears)]
+
+
+@numba.njit(cache=True)
+def hit_numbers(
+    F: float,
+    p_hit: np.ndarray,
+    v_in: np.ndarray,
+    target: np.ndarray,
+    nominal: np.ndarray,
+    exact_law: bool,
+    max_tilt: float,
+    cos_tilt: float,
+    sin_tilt: float,
+    alpha: float,
+    contact_offset: float,
+    square: float,
+) -> tuple[int, np.ndarray, np.ndarray, bool, float, np.ndarray]:
+    """The rest of a hit plan once its flight time ``F`` is chosen (`Planner._plan_hit`):
+    (status, v_out, normal, tilt limited, racket normal speed, blade centre at the impact),
+    by `flight.throw_velocity`, `impact.normal_exact` or `impact.normal_eq4`,
+    `rotations.rotate_towards` (``cos_tilt``, ``sin_tilt``: numpy's cos and sin of
+    ``max_tilt``) and `impact.racket_normal_speed`.
+
+    ``square`` is 2.0, given at run time: F**square then calls libm's pow as Python's F**2
+    does (LLVM would turn a constant 2.0 into F·F, which differs from pow in the last bit about
+    once in a thousand). The status is 1 (and the rest undefined) when the normal's angle from
+    the nominal direction is within 1e-12 rad of ``max_tilt``: numpy's arccos may round
+    differently from libm's, so that rare case is left to the readable code; else 0."""
+    v_out = (target - p_hit - 0.5 * GRAVITY * F**square) / F
+    if exact_law:
+        d = v_out - v_in
+        n = d / norm(d)
+    else:
+        d = v_out / norm(v_out) - v_in / norm(v_in)
+        n = d / norm(d)
+    # rotations.rotate_towards, its cross products written out as rotations.cross has them
+    nominal = nominal / norm(nominal)
+    c = min(max(np.dot(n, nominal), -1.0), 1.0)
+    angle = math.acos(c)
+    if abs(angle - max_tilt) < 1e-12:
+        return 1, v_out, n, False, 0.0, p_hit
+    limited = False
+    if angle > max_tilt:
+        limited = True
+        axis = np.array(
+            (
+                nominal[1] * n[2] - nominal[2] * n[1],
+                nominal[2] * n[0] - nominal[0] * n[2],
+                nominal[0] * n[1] - nominal[1] * n[0],
+            )
+        )
+        axis_norm = norm(axis)
+        if axis_norm < 1e-9:
+            n = nominal.copy()
+        else:
+            axis = axis / axis_norm
+            side = np.array(
+                (
+                    axis[1] * nominal[2] - axis[2] * nominal[1],
+                    axis[2] * nominal[0] - axis[0] * nominal[2],
+                    axis[0] * nominal[1] - axis[1] * nominal[0],
+                )
+            )
+            n = nominal * cos_tilt + side * sin_tilt
+            n = n / norm(n)
+    vn = (np.dot(v_out, n) + alpha * np.dot(v_in, n)) / (1.0 + alpha)
+    return 0, v_out, n, limited, vn, p_hit - contact_offset * n
+
+
+@numba.njit(cache=True)
+def approach_peaks(
+    t: float,
+    t0: float,
+    t1: float,
+    block: np.ndarray,
+    t_hit: float,
+    racket_hit: np.ndarray,
+    v_normal: float,
+    normal: np.ndarray,
+) -> tuple[float, np.ndarray, float]:
+    """``ArmPlanner.approach(t, plan).peaks()`` and the acceleration's norm: the largest
+    speed, the acceleration of largest norm and that norm of the quintic from the reference at
+    ``t`` (the position's segment in force, over [t0, t1] with ``block``) to the blade centre
+    ``racket_hit`` moving at ``v_normal`` along ``normal`` at ``t_hit``."""
+    p, v, a = state_at(t, t0, t1, block)
+    T = max(t_hit - t, 1e-6)
+    c = segment_block(T, p, v, a, racket_hit, v_normal * normal, np.zeros(3))
+    speed, accel = _peaks(c[:6], (t + T) - t)  # Quintic.duration: t1 − t0 with t1 = t + T
+    return speed, accel, norm(accel)

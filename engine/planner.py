@@ -99,6 +99,31 @@ class FlightSegments:
 
 
 @dataclass
+class ArrivalTable:
+    """The frame's arrivals (:meth:`Planner.predict_arrivals`) as arrays, for the kernels:
+    ``items[i]`` is track ``track[i]`` at racket ``arm[i]`` at ``t[i]``, ``p[i]``, in lane
+    ``lane[i]``."""
+
+    items: list[Arrival]
+    track: np.ndarray
+    arm: np.ndarray
+    t: np.ndarray
+    p: np.ndarray
+    lane: np.ndarray
+
+    @classmethod
+    def of(cls, arrivals: list[Arrival]) -> ArrivalTable:
+        return cls(
+            arrivals,
+            np.array([a.track for a in arrivals], dtype=np.int64),
+            np.array([a.arm for a in arrivals], dtype=np.int64),
+            np.array([a.t for a in arrivals], dtype=float),
+            np.array([a.p for a in arrivals], dtype=float).reshape(-1, 3),
+            np.array([a.lane for a in arrivals], dtype=np.int64),
+        )
+
+
+@dataclass
 class Path:
     """A racket's reference from now on: quintic segments of the blade centre and of its
     normal (a vector, normalised when read), in time order."""
@@ -191,6 +216,23 @@ def _hit_segments(
     return times, position, normal
 
 
+@numba.njit(cache=True)
+def _hit_path(
+    t, p_t0, p_t1, p_block, n_t0, n_t1, n_block, t_hit, racket_hit, v_normal, n, follow,
+    rest_p, rest_n, contact_offset, rest_time,
+):  # fmt: skip
+    """:func:`_hit_segments` from the reference at ``t`` given by the segments in force (the
+    blade centre's over [p_t0, p_t1] with ``p_block``, the normal's likewise), back to the
+    rest pose (``rest_p`` − ``contact_offset`` ``rest_n``, ``rest_n``): what
+    :meth:`ArmPlanner._to_hit` builds, in one call."""
+    p, v, a = state_at(t, p_t0, p_t1, p_block)
+    x, xd, xdd = state_at(t, n_t0, n_t1, n_block)
+    p_rest = rest_p - contact_offset * rest_n
+    return _hit_segments(
+        t, p, v, a, x, xd, xdd, t_hit, racket_hit, v_normal, n, follow, p_rest, rest_n, rest_time
+    )
+
+
 @dataclass
 class ArmPlanner:
     """The reference of one racket: plans are given to it, it turns them into motion.
@@ -234,6 +276,15 @@ class ArmPlanner:
         self.path = Path.holding(t, p, n)
         self.plan = None
 
+    def _in_force(self, t: float) -> tuple[Quintic, Quintic]:
+        """The position's and the normal's segments that give the reference at ``t`` (without
+        a path, the rest pose held from ``t``: the state :meth:`_current` gives)."""
+        path = self.path
+        if path is None:
+            path = Path.holding(t, *self.rest_pose())
+        k = path._in_force(t)
+        return path.position[k], path.normal[k]
+
     def _current(self, t: float) -> tuple[State, State]:
         if self.path is None:
             p, n = self.rest_pose()
@@ -249,25 +300,13 @@ class ArmPlanner:
 
     def _to_hit(self, t: float, plan: HitPlan) -> None:
         """From the current reference: approach, impact, follow-through, back to rest."""
-        ps, ns = self._current(t)
-        p_rest, n_rest = self.rest_pose()
-        times, position, normal = _hit_segments(
-            t,
-            ps.p,
-            ps.v,
-            ps.a,
-            ns.p,
-            ns.v,
-            ns.a,
-            plan.t_hit,
-            plan.racket_hit,
-            plan.v_normal,
-            plan.normal,
-            self.swing_time / 2,
-            p_rest,
-            n_rest,
-            self.rest_time,
-        )
+        p, n = self._in_force(t)
+        rest_p, rest_n = self.rest
+        times, position, normal = _hit_path(
+            t, p.t0, p.t1, p.block, n.t0, n.t1, n.block, plan.t_hit, plan.racket_hit,
+            plan.v_normal, plan.normal, self.swing_time / 2, rest_p, rest_n,
+            self.contact_offset, self.rest_time,
+        )  # fmt: skip
         spans = times.tolist()
         self.path = Path(
             [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, position, strict=True)],
@@ -362,6 +401,13 @@ class Planner:
             a.rest = pattern.rest_point(a.index)
         # the distinct heights of each racket's nominal points: one descent computation each
         self._heights = [np.unique(pts[:, 2]) for pts in pattern.points]
+        # the candidate flight times' offsets from nominal, and the tilt limit, as
+        # _choose_flight_time and rotate_towards compute them
+        adjust = params.flight_time_adjust_s
+        grid = round(2 * adjust / params.flight_time_grid_s) + 1 if adjust > 0.0 else 0
+        self._offsets = np.linspace(-adjust, adjust, grid)
+        max_tilt = math.radians(params.max_tilt_deg)
+        self._tilt = (max_tilt, float(np.cos(max_tilt)), float(np.sin(max_tilt)))
 
     def reset(self) -> None:
         for a in self.arms:
@@ -449,7 +495,58 @@ class Planner:
 
     # -- planning ------------------------------------------------------------------------------
 
-    def _plan_hit(self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None) -> HitPlan:
+    def _plan_hit(self, arr: Arrival, table: ArrivalTable, previous: HitPlan | None) -> HitPlan:
+        """The plan for ``arr`` among the frame's arrivals ``table``: :meth:`_plan_hit_readable`'s,
+        bit for bit, by the kernels of `engine.fastplan` (the readable code takes the rare
+        case they leave to it)."""
+        pp = self.params
+        there = other(arr.arm)
+        points_there = self.pattern.points[there]
+        target = points_there[arr.lane]
+        F = nominal_flight_time(pp, arr.p, target)
+        if pp.flight_time_adjust_s > 0.0:
+            s = self._segments
+            same = previous is not None and previous.track == arr.track
+            F = fastplan.flight_time(
+                F, arr.t, arr.p, target, arr.track, there, points_there,
+                table.track, table.arm, table.t, table.p, table.lane,
+                s.track, s.p, s.v, s.t, s.until,
+                previous.flight_time if same else math.nan,
+                pp.flight_time_adjust_s, self._offsets, pp.min_flight_time_s,
+                pp.ball_clearance_m, pp.timing_margin_s, pp.swing_time_s,
+                pp.racket_speed_max, pp.racket_acceleration_max,
+            )  # fmt: skip
+        max_tilt, cos_tilt, sin_tilt = self._tilt
+        status, v_out, n, limited, vn, racket_hit = fastplan.hit_numbers(
+            F, arr.p, arr.v, target, self.pattern.normals[arr.arm][arr.lane],
+            pp.normal_law == "exact", max_tilt, cos_tilt, sin_tilt, self.alpha,
+            self.contact_offset, 2.0,
+        )  # fmt: skip
+        if status != 0:
+            return self._plan_hit_readable(arr, table.items, previous)
+        return HitPlan(
+            arm=arr.arm,
+            track=arr.track,
+            t_hit=arr.t,
+            ball_hit=arr.p,
+            v_in=arr.v,
+            v_out=v_out,
+            normal=n,
+            v_normal=vn,
+            racket_hit=racket_hit,
+            target=target,
+            lane=arr.lane,
+            flight_time=F,
+            tilt_limited=limited,
+        )
+
+    def _plan_hit_readable(
+        self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None
+    ) -> HitPlan:
+        """The plan for ``arr`` (the readable definition of :meth:`_plan_hit`): the throw to
+        the other racket's point of its lane, its flight time chosen by
+        :meth:`_choose_flight_time`, the normal by the law and the tilt limit, the racket's
+        normal speed by eq. (3)."""
         pp = self.params
         target = self.pattern.points[other(arr.arm)][arr.lane]
         F = nominal_flight_time(pp, arr.p, target)
@@ -562,6 +659,7 @@ class Planner:
         arrivals = self.predict_arrivals(estimates)
         self.arrivals = arrivals
         self._segments = self._flight_segments(t, estimates, arrivals)
+        table = ArrivalTable.of(arrivals)
         for a in self.arms:
             mine = [x for x in arrivals if x.arm == a.index]
             current = a.plan
@@ -569,14 +667,14 @@ class Planner:
                 self.lanes[current.track] = current.lane
                 arr = next((x for x in mine if x.track == current.track), None)
                 if arr is not None and abs(arr.t - current.t_hit) < self.params.replan_tolerance_s:
-                    a.set_plan(t, self._plan_hit(arr, arrivals, current))
+                    a.set_plan(t, self._plan_hit(arr, table, current))
                 continue
             chosen = None
             for x in mine:
                 if x.t < t + self.params.min_lead_s:
                     continue
                 same = current is not None and current.track == x.track
-                plan = self._plan_hit(x, arrivals, current if same else None)
+                plan = self._plan_hit(x, table, current if same else None)
                 if self._reachable(a, t, plan, keep=same):
                     chosen = plan
                     break
@@ -610,11 +708,14 @@ class Planner:
         acceleration limits at its current pose. The ball it is already after keeps it while
         it needs no more than ``keep_margin`` times that."""
         pp = self.params
-        speed, accel = arm.approach(t, plan).peaks()
+        seg, _ = arm._in_force(t)
+        speed, accel, accel_norm = fastplan.approach_peaks(
+            t, seg.t0, seg.t1, seg.block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal
+        )  # arm.approach(t, plan).peaks(), and np.linalg.norm(accel)
         f = pp.keep_margin if keep else 1.0
         if speed > f * pp.racket_speed_limit:
             return False
-        if float(np.linalg.norm(accel)) > f * pp.racket_acceleration_limit:
+        if accel_norm > f * pp.racket_acceleration_limit:
             return False
         states = self._states
         if states is not None:

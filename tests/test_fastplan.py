@@ -1,0 +1,162 @@
+"""The planner's compiled kernels give the readable code's numbers, bit for bit: checked at
+every call during short runs (the inputs a real run gives them) and on random inputs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from engine import fastplan, flight, impact, presets
+from engine.params import PlannerParams, with_value
+from engine.pattern import move_time
+from engine.planner import ArmPlanner, HitPlan, Planner, _hit_segments
+from engine.rotations import rotate_towards
+from engine.simulation import Simulation
+
+
+def _same(a, b) -> bool:
+    """Equal to the bit: arrays by np.array_equal, everything else by ==."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b)
+    if isinstance(a, tuple | list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return type(a) is type(b) and a == b
+
+
+def _same_plan(a: HitPlan, b: HitPlan) -> bool:
+    return all(_same(getattr(a, k), getattr(b, k)) for k in HitPlan.__dataclass_fields__)
+
+
+def _readable_to_hit(arm: ArmPlanner, t: float, plan: HitPlan):
+    """The segments `ArmPlanner._to_hit` made before `_hit_path` (its state read in Python)."""
+    ps, ns = arm._current(t)
+    p_rest, n_rest = arm.rest_pose()
+    return _hit_segments(
+        t, ps.p, ps.v, ps.a, ns.p, ns.v, ns.a, plan.t_hit, plan.racket_hit, plan.v_normal,
+        plan.normal, arm.swing_time / 2, p_rest, n_rest, arm.rest_time,
+    )  # fmt: skip
+
+
+class Mirror:
+    """Wraps the planner's fast paths to compare each call with its readable version."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.counts = dict.fromkeys(("plan", "reach", "path", "limited", "nudged"), 0)
+        plan_hit, reachable, to_hit = Planner._plan_hit, Planner._reachable, ArmPlanner._to_hit
+
+        def checked_plan_hit(planner, arr, table, previous):
+            plan = plan_hit(planner, arr, table, previous)
+            assert _same_plan(plan, planner._plan_hit_readable(arr, table.items, previous))
+            self.counts["plan"] += 1
+            self.counts["limited"] += plan.tilt_limited
+            self.counts["nudged"] += plan.flight_time != planner.params.flight_time_s
+            return plan
+
+        def checked_reachable(planner, arm, t, plan, *, keep):
+            seg, _ = arm._in_force(t)
+            got = fastplan.approach_peaks(
+                t, seg.t0, seg.t1, seg.block, plan.t_hit, plan.racket_hit, plan.v_normal,
+                plan.normal,
+            )  # fmt: skip
+            speed, accel = arm.approach(t, plan).peaks()
+            assert _same(got, (speed, accel, float(np.linalg.norm(accel))))
+            self.counts["reach"] += 1
+            return reachable(planner, arm, t, plan, keep=keep)
+
+        def checked_to_hit(arm, t, plan):
+            want = _readable_to_hit(arm, t, plan)
+            to_hit(arm, t, plan)
+            times = [[q.t0, q.t1] for q in arm.path.position]
+            assert times == want[0].tolist()
+            assert times == [[q.t0, q.t1] for q in arm.path.normal]
+            for segments, blocks in ((arm.path.position, want[1]), (arm.path.normal, want[2])):
+                for q, b in zip(segments, blocks, strict=True):
+                    assert np.array_equal(q.block, b)
+            self.counts["path"] += 1
+
+        monkeypatch.setattr(Planner, "_plan_hit", checked_plan_hit)
+        monkeypatch.setattr(ArmPlanner, "_to_hit", checked_to_hit)
+        monkeypatch.setattr(Planner, "_reachable", checked_reachable)
+
+
+@pytest.mark.parametrize(
+    ("preset", "changes", "seed"),
+    [
+        ("three_ball_cascade", {}, 5),
+        ("five_balls", {}, 3),
+        ("two_balls", {"planner.normal_law": "eq4", "planner.max_tilt_deg": 4.0}, 2),
+    ],
+)
+def test_every_fast_plan_path_and_approach_is_the_readable_one(preset, changes, seed, monkeypatch):
+    params = presets.load(preset)
+    for key, value in changes.items():
+        params = with_value(params, key, value)
+    mirror = Mirror(monkeypatch)
+    Simulation(params, seed=seed).run(4.0)
+    c = mirror.counts
+    assert c["plan"] > 200 and c["reach"] > 100 and c["path"] > 200, c
+    if changes:
+        assert c["limited"] > 20, c
+    else:
+        assert c["nudged"] > 5, c
+
+
+def test_move_time_kernel_is_the_pattern_s():
+    pp = PlannerParams()
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        a, b = rng.normal(size=3) * rng.uniform(0.0, 1.0), rng.normal(size=3)
+        if rng.uniform() < 0.05:
+            b = a.copy()
+        got = fastplan.move_time(
+            a, b, pp.swing_time_s, pp.racket_speed_max, pp.racket_acceleration_max
+        )
+        assert got == move_time(pp, a, b)
+
+
+def _readable_hit_numbers(F, p, v_in, target, nominal, law, max_tilt, alpha, offset):
+    """`Planner._plan_hit_readable` after its flight time."""
+    v_out = flight.throw_velocity(p, target, F)
+    n = (impact.normal_exact if law == "exact" else impact.normal_eq4)(v_in, v_out)
+    n, limited = rotate_towards(n, nominal, max_tilt)
+    vn = impact.racket_normal_speed(v_in, v_out, n, alpha)
+    return v_out, n, limited, vn, p - offset * n
+
+
+@pytest.mark.parametrize("law", ["exact", "eq4"])
+def test_hit_numbers_kernel_is_the_readable_chain(law):
+    rng = np.random.default_rng(12)
+    limited = 0
+    for _ in range(3000):
+        F = rng.uniform(0.3, 1.5)
+        p, target = rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.3
+        v_in = rng.normal(size=3) + np.array([0.0, 0.0, -3.0])
+        nominal = rng.normal(size=3) * 0.1 + np.array([0.0, 0.0, 1.0])
+        nominal /= np.linalg.norm(nominal)
+        max_tilt = math.radians(rng.choice([rng.uniform(0.5, 40.0), 180.0]))
+        if rng.uniform() < 0.02:
+            nominal = -nominal  # opposite: the degenerate axis
+        alpha, offset = rng.uniform(0.5, 1.0), rng.uniform(0.0, 0.05)
+        want = _readable_hit_numbers(F, p, v_in, target, nominal, law, max_tilt, alpha, offset)
+        status, *got = fastplan.hit_numbers(
+            F, p, v_in, target, nominal, law == "exact", max_tilt,
+            float(np.cos(max_tilt)), float(np.sin(max_tilt)), alpha, offset, 2.0,
+        )  # fmt: skip
+        assert status == 0
+        assert _same(tuple(got), want)
+        limited += want[2]
+    assert limited > 500
+
+
+def test_hit_numbers_leaves_a_tilt_at_its_limit_to_the_readable_code():
+    n = np.array([0.0, math.sin(0.3), math.cos(0.3)])
+    angle = math.acos(float(n @ np.array([0.0, 0.0, 1.0])))
+    v_in = np.array([0.0, 0.0, -3.0])
+    v_out = v_in + 5.0 * n  # the exact law's normal is n
+    F = 0.8
+    target = flight.propagate(np.zeros(3), v_out, F)[0]
+    status, *_ = fastplan.hit_numbers(
+        F, np.zeros(3), v_in, target, np.array([0.0, 0.0, 1.0]), True, angle,
+        math.cos(angle), math.sin(angle), 0.85, 0.02, 2.0,
+    )  # fmt: skip
+    assert status == 1
