@@ -45,6 +45,48 @@ def arrival(
 
 
 @numba.njit(cache=True)
+def arrivals(
+    p: np.ndarray,
+    v: np.ndarray,
+    owner: np.ndarray,
+    heights0: np.ndarray,
+    points0: np.ndarray,
+    heights1: np.ndarray,
+    points1: np.ndarray,
+    reach: float,
+    hysteresis: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The racket each ball (at ``p[i]``, ``v[i]``; last given to racket ``owner[i]``, −1:
+    none) comes down at, as `Planner.predict_arrivals` chooses it: the nearer of its
+    :func:`arrival` at each racket within ``reach`` of a nominal point (racket 0 on a tie),
+    the owner's while it is no more than ``hysteresis`` farther. Per ball: (racket, −1 if
+    none; time from now [s]; position; velocity; index of the point; distance [m])."""
+    n = p.shape[0]
+    arm = np.full(n, -1, dtype=np.int64)
+    dt = np.zeros(n)
+    q = np.zeros((n, 3))
+    u = np.zeros((n, 3))
+    lane = np.zeros(n, dtype=np.int64)
+    dist = np.zeros(n)
+    for i in range(n):
+        a0 = arrival(p[i], v[i], heights0, points0)
+        a1 = arrival(p[i], v[i], heights1, points1)
+        ok0 = a0[3] >= 0 and a0[4] <= reach
+        ok1 = a1[3] >= 0 and a1[4] <= reach
+        if not (ok0 or ok1):
+            continue
+        best = 1 if ok1 and (not ok0 or a1[4] < a0[4]) else 0
+        d_best = a1[4] if best == 1 else a0[4]
+        if owner[i] == 0 and ok0 and a0[4] <= d_best + hysteresis:
+            best = 0  # the same racket while the ball is about as near the other
+        elif owner[i] == 1 and ok1 and a1[4] <= d_best + hysteresis:
+            best = 1
+        a = a1 if best == 1 else a0
+        arm[i], dt[i], q[i], u[i], lane[i], dist[i] = best, a[0], a[1], a[2], a[3], a[4]
+    return arm, dt, q, u, lane, dist
+
+
+@numba.njit(cache=True)
 def room_and_clearance(
     flight_times: np.ndarray,
     t_hit: float,

@@ -456,31 +456,33 @@ class Planner:
 
         A new track takes the free lane nearest to where it arrives and keeps it (so a ball
         that drifts between lanes is steered back by its next throw instead of joining
-        another ball's lane)."""
+        another ball's lane). The tracks of ``estimates`` are distinct."""
+        pp = self.params
+        heights, points = self._heights, self.pattern.points
+        arms, dts, ps, vs, lanes, dists = fastplan.arrivals(
+            np.array([e.p for e in estimates], dtype=float).reshape(-1, 3),
+            np.array([e.v for e in estimates], dtype=float).reshape(-1, 3),
+            np.array([self.owners.get(e.track, -1) for e in estimates], dtype=np.int64),
+            heights[0], points[0], heights[1], points[1], pp.reach_m, pp.arm_hysteresis_m,
+        )  # fmt: skip
         out = []
-        hysteresis = self.params.arm_hysteresis_m
-        for est in estimates:
-            cands = [a for a in (self._arrival(est, 0), self._arrival(est, 1)) if a is not None]
-            cands = [a for a in cands if a.distance <= self.params.reach_m]
-            if not cands:
+        arms, dts, lanes, dists = arms.tolist(), dts.tolist(), lanes.tolist(), dists.tolist()
+        for i, est in enumerate(estimates):
+            arm = arms[i]
+            if arm < 0:
                 continue
-            best = min(cands, key=lambda a: a.distance)
-            owner = self.owners.get(est.track)
-            kept = next((a for a in cands if a.arm == owner), None)
-            if kept is not None and kept.distance <= best.distance + hysteresis:
-                best = kept  # the same racket while the ball is about as near the other
-            self.owners[est.track] = best.arm
-            out.append(best)
+            self.owners[est.track] = arm
+            out.append(Arrival(est.track, arm, est.t + dts[i], ps[i], vs[i], lanes[i], dists[i]))
         out.sort(key=lambda a: a.t)
         alive = {e.track for e in estimates}
         self.lanes = {k: v for k, v in self.lanes.items() if k in alive}
         self.owners = {k: v for k, v in self.owners.items() if k in alive}
         n_lanes = self.pattern.lanes
         taken = {v for v in self.lanes.values() if v < n_lanes}
-        rank = {lane: i for i, lane in enumerate(lane_order(n_lanes))}
         for a in out:
             lane = self.lanes.get(a.track)
             if lane is None or lane >= n_lanes:
+                rank = {k: i for i, k in enumerate(lane_order(n_lanes))}
                 pts = self.pattern.points[a.arm][:n_lanes]
                 dist = np.hypot(*(pts[:, :2] - a.p[:2]).T)
                 # nearest first; lanes about as near (1 cm) in the order balls take them, so

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from engine import fastplan, flight, impact, presets
+from engine.observer import BallEstimate
 from engine.params import PlannerParams, with_value
 from engine.pattern import move_time
-from engine.planner import ArmPlanner, HitPlan, Planner, _hit_segments
+from engine.planner import ArmPlanner, Arrival, HitPlan, Planner, _hit_segments
 from engine.rotations import rotate_towards
 from engine.simulation import Simulation
 
@@ -160,3 +161,51 @@ def test_hit_numbers_leaves_a_tilt_at_its_limit_to_the_readable_code():
         math.cos(angle), math.sin(angle), 0.85, 0.02, 2.0,
     )  # fmt: skip
     assert status == 1
+
+
+def _readable_arrival(planner: Planner, est: BallEstimate, owner: int | None) -> Arrival | None:
+    """`Planner.predict_arrivals`' choice of racket for one ball before `fastplan.arrivals`."""
+    pp = planner.params
+    cands = [a for a in (planner._arrival(est, 0), planner._arrival(est, 1)) if a is not None]
+    cands = [a for a in cands if a.distance <= pp.reach_m]
+    if not cands:
+        return None
+    best = min(cands, key=lambda a: a.distance)
+    kept = next((a for a in cands if a.arm == owner), None)
+    if kept is not None and kept.distance <= best.distance + pp.arm_hysteresis_m:
+        best = kept
+    return best
+
+
+def test_arrivals_kernel_chooses_the_racket_as_the_readable_code():
+    pp = PlannerParams(reach_m=0.5, arm_hysteresis_m=0.1)
+    planner = Planner(pp, contact_offset=0.023, ball_count=3)
+    rng = np.random.default_rng(13)
+    middle = 0.5 * (planner.pattern.points[0][1] + planner.pattern.points[1][1])
+    chosen = [0, 0, 0]  # none, racket 0, racket 1
+    kept = 0  # the owner though the other racket is nearer
+    for _ in range(300):
+        ests = []
+        for k in range(rng.integers(0, 5)):
+            p = middle + rng.normal(size=3) * [0.4, 0.2, 0.3]
+            v = rng.normal(size=3) * [1.5, 0.5, 2.0]
+            ests.append(BallEstimate(k, rng.uniform(0, 5), p, v, 0.002, True, None))
+        owners = [rng.choice([-1, 0, 1]) for _ in ests]
+        arm, dt, p, v, lane, dist = fastplan.arrivals(
+            np.array([e.p for e in ests]).reshape(-1, 3),
+            np.array([e.v for e in ests]).reshape(-1, 3),
+            np.array(owners, dtype=np.int64),
+            planner._heights[0], planner.pattern.points[0],
+            planner._heights[1], planner.pattern.points[1], pp.reach_m, pp.arm_hysteresis_m,
+        )  # fmt: skip
+        for i, est in enumerate(ests):
+            want = _readable_arrival(planner, est, None if owners[i] < 0 else owners[i])
+            chosen[0 if want is None else 1 + want.arm] += 1
+            if want is None:
+                assert arm[i] == -1
+                continue
+            assert arm[i] == want.arm and lane[i] == want.lane and dist[i] == want.distance
+            assert est.t + float(dt[i]) == want.t
+            assert np.array_equal(p[i], want.p) and np.array_equal(v[i], want.v)
+            kept += _readable_arrival(planner, est, None).arm != want.arm
+    assert min(chosen) > 50 and kept > 10, (chosen, kept)
