@@ -126,41 +126,74 @@ class ArrivalTable:
 @dataclass
 class Path:
     """A racket's reference from now on: quintic segments of the blade centre and of its
-    normal (a vector, normalised when read), in time order."""
+    normal (a vector, normalised when read), in time order; the two share their times."""
 
-    position: list[Quintic]
-    normal: list[Quintic]
+    times: list[list[float]]
+    """(t0, t1) of each segment"""
+    position_blocks: list[np.ndarray]
+    """the blade centre's segments, as their (12, 3) blocks (see `Quintic.block`)"""
+    normal_blocks: list[np.ndarray]
+    """the normal's segments, likewise"""
+
+    @classmethod
+    def of(cls, position: list[Quintic], normal: list[Quintic]) -> Path:
+        """From the segments as quintics (the normal's over the position's times)."""
+        return cls(
+            [[q.t0, q.t1] for q in position], [q.block for q in position], [q.block for q in normal]
+        )
 
     @classmethod
     def holding(cls, t: float, p: np.ndarray, n: np.ndarray) -> Path:
-        return cls(
+        return cls.of(
             [Quintic.between(t, t, State.at_rest(p), State.at_rest(p))],
             [Quintic.between(t, t, State.at_rest(n), State.at_rest(n))],
         )
 
+    @property
+    def position(self) -> list[Quintic]:
+        """The blade centre's segments."""
+        return [
+            Quintic(t0, t1, b) for (t0, t1), b in zip(self.times, self.position_blocks, strict=True)
+        ]
+
+    @property
+    def normal(self) -> list[Quintic]:
+        """The normal's segments."""
+        return [
+            Quintic(t0, t1, b) for (t0, t1), b in zip(self.times, self.normal_blocks, strict=True)
+        ]
+
     def _in_force(self, t: float) -> int:
         """Index of the segment that gives the reference at ``t``: the first that ends after
-        ``t``, else the last (the position's and the normal's segments share their times)."""
-        for i, seg in enumerate(self.position):
-            if t < seg.t1:
+        ``t``, else the last."""
+        for i, (_, t1) in enumerate(self.times):
+            if t < t1:
                 return i
-        return len(self.position) - 1
+        return len(self.times) - 1
+
+    def segments_at(self, t: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(t0, t1, the position's block, the normal's block) of the segment in force at ``t``."""
+        k = self._in_force(t)
+        t0, t1 = self.times[k]
+        return t0, t1, self.position_blocks[k], self.normal_blocks[k]
 
     def state(self, t: float) -> tuple[State, State]:
         """(position state, normal-vector state) at ``t``."""
-        k = self._in_force(t)
-        return self.position[k].at(t), self.normal[k].at(t)
+        t0, t1, p, n = self.segments_at(t)
+        return State(*state_at(t, t0, t1, p)), State(*state_at(t, t0, t1, n))
 
     def reference(self, t: float) -> Reference:
-        k = self._in_force(t)
-        p, n = self.position[k], self.normal[k]
-        return Reference(*_reference(t, p.t0, p.t1, p.block, n.t0, n.t1, n.block))
+        t0, t1, p, n = self.segments_at(t)
+        return Reference(*_reference(t, t0, t1, p, t0, t1, n))
 
     def then(self, t1: float, p: State, n: State) -> None:
         """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
+        t0 = self.times[-1][1]
         last_p, last_n = self.position[-1], self.normal[-1]
-        self.position.append(Quintic.between(last_p.t1, t1, last_p.end, p))
-        self.normal.append(Quintic.between(last_n.t1, t1, last_n.end, n))
+        q = Quintic.between(t0, t1, last_p.end, p)
+        self.times.append([q.t0, q.t1])
+        self.position_blocks.append(q.block)
+        self.normal_blocks.append(Quintic.between(t0, t1, last_n.end, n).block)
 
 
 @numba.njit(cache=True)
@@ -218,15 +251,15 @@ def _hit_segments(
 
 @numba.njit(cache=True)
 def _hit_path(
-    t, p_t0, p_t1, p_block, n_t0, n_t1, n_block, t_hit, racket_hit, v_normal, n, follow,
-    rest_p, rest_n, contact_offset, rest_time,
+    t, t0, t1, p_block, n_block, t_hit, racket_hit, v_normal, n, follow, rest_p, rest_n,
+    contact_offset, rest_time,
 ):  # fmt: skip
-    """:func:`_hit_segments` from the reference at ``t`` given by the segments in force (the
-    blade centre's over [p_t0, p_t1] with ``p_block``, the normal's likewise), back to the
-    rest pose (``rest_p`` − ``contact_offset`` ``rest_n``, ``rest_n``): what
+    """:func:`_hit_segments` from the reference at ``t`` given by the segments in force (over
+    [t0, t1], the blade centre's ``p_block`` and the normal's ``n_block``), back to the rest
+    pose (``rest_p`` − ``contact_offset`` ``rest_n``, ``rest_n``): what
     :meth:`ArmPlanner._to_hit` builds, in one call."""
-    p, v, a = state_at(t, p_t0, p_t1, p_block)
-    x, xd, xdd = state_at(t, n_t0, n_t1, n_block)
+    p, v, a = state_at(t, t0, t1, p_block)
+    x, xd, xdd = state_at(t, t0, t1, n_block)
     p_rest = rest_p - contact_offset * rest_n
     return _hit_segments(
         t, p, v, a, x, xd, xdd, t_hit, racket_hit, v_normal, n, follow, p_rest, rest_n, rest_time
@@ -276,14 +309,13 @@ class ArmPlanner:
         self.path = Path.holding(t, p, n)
         self.plan = None
 
-    def _in_force(self, t: float) -> tuple[Quintic, Quintic]:
-        """The position's and the normal's segments that give the reference at ``t`` (without
-        a path, the rest pose held from ``t``: the state :meth:`_current` gives)."""
+    def _in_force(self, t: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """:meth:`Path.segments_at` ``t`` of the path (without one, of the rest pose held from
+        ``t``: the state :meth:`_current` gives)."""
         path = self.path
         if path is None:
             path = Path.holding(t, *self.rest_pose())
-        k = path._in_force(t)
-        return path.position[k], path.normal[k]
+        return path.segments_at(t)
 
     def _current(self, t: float) -> tuple[State, State]:
         if self.path is None:
@@ -294,24 +326,20 @@ class ArmPlanner:
     def _to_rest(self, t: float) -> None:
         """From the current reference to the rest pose."""
         ps, ns = self._current(t)
-        self.path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
+        self.path = Path.of([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
         p, n = self.rest_pose()
         self.path.then(t + self.rest_time, State.at_rest(p), State.at_rest(n))
 
     def _to_hit(self, t: float, plan: HitPlan) -> None:
         """From the current reference: approach, impact, follow-through, back to rest."""
-        p, n = self._in_force(t)
+        t0, t1, p_block, n_block = self._in_force(t)
         rest_p, rest_n = self.rest
         times, position, normal = _hit_path(
-            t, p.t0, p.t1, p.block, n.t0, n.t1, n.block, plan.t_hit, plan.racket_hit,
-            plan.v_normal, plan.normal, self.swing_time / 2, rest_p, rest_n,
-            self.contact_offset, self.rest_time,
+            t, t0, t1, p_block, n_block, plan.t_hit, plan.racket_hit, plan.v_normal,
+            plan.normal, self.swing_time / 2, rest_p, rest_n, self.contact_offset,
+            self.rest_time,
         )  # fmt: skip
-        spans = times.tolist()
-        self.path = Path(
-            [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, position, strict=True)],
-            [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, normal, strict=True)],
-        )
+        self.path = Path(times.tolist(), list(position), list(normal))
 
     def approach(self, t: float, plan: HitPlan) -> Quintic:
         """The approach the racket would take from its reference at ``t`` to ``plan``."""
@@ -710,9 +738,9 @@ class Planner:
         acceleration limits at its current pose. The ball it is already after keeps it while
         it needs no more than ``keep_margin`` times that."""
         pp = self.params
-        seg, _ = arm._in_force(t)
+        t0, t1, block, _ = arm._in_force(t)
         speed, accel, accel_norm = fastplan.approach_peaks(
-            t, seg.t0, seg.t1, seg.block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal
+            t, t0, t1, block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal
         )  # arm.approach(t, plan).peaks(), and np.linalg.norm(accel)
         f = pp.keep_margin if keep else 1.0
         if speed > f * pp.racket_speed_limit:

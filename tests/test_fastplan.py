@@ -54,11 +54,10 @@ class Mirror:
             return plan
 
         def checked_reachable(planner, arm, t, plan, *, keep):
-            seg, _ = arm._in_force(t)
+            t0, t1, block, _ = arm._in_force(t)
             got = fastplan.approach_peaks(
-                t, seg.t0, seg.t1, seg.block, plan.t_hit, plan.racket_hit, plan.v_normal,
-                plan.normal,
-            )  # fmt: skip
+                t, t0, t1, block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal
+            )
             speed, accel = arm.approach(t, plan).peaks()
             assert _same(got, (speed, accel, float(np.linalg.norm(accel))))
             self.counts["reach"] += 1

@@ -84,7 +84,7 @@ def test_the_compiled_hit_path_is_the_chain_of_quintics_bit_for_bit():
         hit, n = rng.normal(size=3), rng.normal(size=3)
         v_normal, follow, rest_time = rng.uniform(-2, 2), rng.uniform(0.0, 0.2), rng.uniform(0.1, 1)
         p_rest, n_rest = rng.normal(size=3), rng.normal(size=3)
-        path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
+        path = Path.of([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
         v_hit = v_normal * n
         path.then(t_hit, State(hit, v_hit, zero), State.at_rest(n))
         path.then(t_hit + follow, State(hit + v_hit * follow, v_hit, zero), State.at_rest(n))
