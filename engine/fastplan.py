@@ -122,12 +122,15 @@ def room_and_clearance(
     if not np.any(seg_track != track):
         return room, clear
     v_out = throw_velocities(p_hit, target, flight_times)
+    until = np.empty(k)
     for s in range(seg_track.size):
         if seg_track[s] == track or seg_until[s] <= t_hit:
             continue
-        until = np.minimum(arrive, seg_until[s])
+        for i in range(k):
+            until[i] = min(arrive[i], seg_until[s])
         d = closest_approach(p_hit, v_out, t_hit, seg_p[s], seg_v[s], seg_t[s], t_hit, until)
-        clear = np.minimum(clear, d)
+        for i in range(k):
+            clear[i] = min(clear[i], d[i])
     return room, clear
 
 

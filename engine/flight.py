@@ -107,20 +107,28 @@ def closest_approach(
     ``v1`` is (k, 3) and ``t_to`` (k,): k candidate throws of ball 1 at once (compiled: the
     planner asks it for every candidate flight time against every other ball's path at every
     frame). The dot products are summed as numpy's einsum did, (x₀ + x₂) + x₁, and the norm
-    left to right, so that the distances are bit-identical to the numpy version's."""
-    b1, u1 = propagate(p1, v1, t_from - t1)
-    b2, u2 = propagate(p2, v2, t_from - t2)
-    r0 = b1 - b2
-    w = u1 - u2
+    left to right, so that the distances are bit-identical to the numpy version's; the states
+    at ``t_from`` are :func:`propagate`'s, written out per coordinate (no temporary arrays)."""
+    s1, s2 = t_from - t1, t_from - t2
+    b2 = np.empty(3)
+    u2 = np.empty(3)
+    for j in range(3):
+        b2[j] = p2[j] + v2[j] * s2 + 0.5 * GRAVITY[j] * s2 * s2
+        u2[j] = v2[j] + GRAVITY[j] * s2
     d = np.empty(v1.shape[0])
     for i in range(v1.shape[0]):
-        r, u = r0[i], w[i]
-        ww = (u[0] * u[0] + u[2] * u[2]) + u[1] * u[1]
+        r0 = p1[0] + v1[i, 0] * s1 + 0.5 * GRAVITY[0] * s1 * s1 - b2[0]
+        r1 = p1[1] + v1[i, 1] * s1 + 0.5 * GRAVITY[1] * s1 * s1 - b2[1]
+        r2 = p1[2] + v1[i, 2] * s1 + 0.5 * GRAVITY[2] * s1 * s1 - b2[2]
+        w0 = v1[i, 0] + GRAVITY[0] * s1 - u2[0]
+        w1 = v1[i, 1] + GRAVITY[1] * s1 - u2[1]
+        w2 = v1[i, 2] + GRAVITY[2] * s1 - u2[2]
+        ww = (w0 * w0 + w2 * w2) + w1 * w1
         tau = 0.0
         if ww > 1e-12:
-            tau = -((r[0] * u[0] + r[2] * u[2]) + r[1] * u[1]) / ww
+            tau = -((r0 * w0 + r2 * w2) + r1 * w1) / ww
         span = max(t_to[i] - t_from, 0.0)
         tau = min(max(tau, 0.0), span)
-        q = r + u * tau
-        d[i] = math.sqrt((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2])
+        q0, q1, q2 = r0 + w0 * tau, r1 + w1 * tau, r2 + w2 * tau
+        d[i] = math.sqrt((q0 * q0 + q1 * q1) + q2 * q2)
     return d

@@ -3,6 +3,7 @@ every call during short runs (the inputs a real run gives them) and on random in
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -208,3 +209,68 @@ def test_arrivals_kernel_chooses_the_racket_as_the_readable_code():
             assert np.array_equal(p[i], want.p) and np.array_equal(v[i], want.v)
             kept += _readable_arrival(planner, est, None).arm != want.arm
     assert min(chosen) > 50 and kept > 10, (chosen, kept)
+
+
+@numba.njit
+def _array_closest_approach(p1, v1, t1, p2, v2, t2, t_from, t_to):
+    """`flight.closest_approach` as it was, on whole arrays (the specification)."""
+    b1, u1 = flight.propagate(p1, v1, t_from - t1)
+    b2, u2 = flight.propagate(p2, v2, t_from - t2)
+    r0 = b1 - b2
+    w = u1 - u2
+    d = np.empty(v1.shape[0])
+    for i in range(v1.shape[0]):
+        r, u = r0[i], w[i]
+        ww = (u[0] * u[0] + u[2] * u[2]) + u[1] * u[1]
+        tau = 0.0
+        if ww > 1e-12:
+            tau = -((r[0] * u[0] + r[2] * u[2]) + r[1] * u[1]) / ww
+        span = max(t_to[i] - t_from, 0.0)
+        tau = min(max(tau, 0.0), span)
+        q = r + u * tau
+        d[i] = math.sqrt((q[0] * q[0] + q[1] * q[1]) + q[2] * q[2])
+    return d
+
+
+def _array_clearance(
+    flight_times, t_hit, p_hit, target, track, seg_track, seg_p, seg_v, seg_t, seg_until
+):
+    """`fastplan.room_and_clearance`'s clearance as it was, in numpy (the specification)."""
+    arrive = t_hit + flight_times
+    clear = np.full(flight_times.size, np.inf)
+    v_out = flight.throw_velocities(p_hit, target, flight_times)
+    for s in range(seg_track.size):
+        if seg_track[s] == track or seg_until[s] <= t_hit:
+            continue
+        until = np.minimum(arrive, seg_until[s])
+        d = _array_closest_approach(p_hit, v_out, t_hit, seg_p[s], seg_v[s], seg_t[s], t_hit, until)
+        clear = np.minimum(clear, d)
+    return clear
+
+
+def test_closest_approach_and_clearance_are_the_array_versions_bit_for_bit():
+    rng = np.random.default_rng(14)
+    for _ in range(500):
+        k, m = rng.integers(1, 20), rng.integers(1, 6)
+        t_hit = rng.uniform(0.0, 10.0)
+        p_hit, target = rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.3
+        flight_times = rng.uniform(0.3, 1.5, k)
+        seg_track = rng.integers(0, 4, m)
+        seg_p, seg_v = rng.normal(size=(m, 3)), rng.normal(size=(m, 3)) * 2
+        seg_t = t_hit + rng.uniform(-1.0, 1.0, m)
+        seg_until = seg_t + rng.uniform(-0.5, 1.5, m)
+        v = flight.throw_velocities(p_hit, target, flight_times)
+        for s in range(m):
+            until = t_hit + rng.uniform(-0.2, 1.5, k)
+            want = _array_closest_approach(
+                p_hit, v, t_hit, seg_p[s], seg_v[s], seg_t[s], t_hit, until
+            )
+            got = flight.closest_approach(
+                p_hit, v, t_hit, seg_p[s], seg_v[s], seg_t[s], t_hit, until
+            )
+            assert np.array_equal(got, want)
+        segs = (seg_track, seg_p, seg_v, seg_t, seg_until)
+        _, clear = fastplan.room_and_clearance(
+            flight_times, t_hit, p_hit, target, np.zeros(0), np.zeros(0), 1, *segs
+        )
+        assert np.array_equal(clear, _array_clearance(flight_times, t_hit, p_hit, target, 1, *segs))
