@@ -327,3 +327,58 @@ def approach_peaks(
     c = segment_block(T, p, v, a, racket_hit, v_normal * normal, np.zeros(3))
     speed, accel = _peaks(c[:6], (t + T) - t)  # Quintic.duration: t1 − t0 with t1 = t + T
     return speed, accel, norm(accel)
+
+
+@numba.njit(cache=True)
+def plan_numbers(
+    F: float,
+    t_hit: float,
+    p_hit: np.ndarray,
+    v_in: np.ndarray,
+    track: int,
+    there: int,
+    points_there: np.ndarray,
+    lane: int,
+    nominal: np.ndarray,
+    arr_track: np.ndarray,
+    arr_arm: np.ndarray,
+    arr_t: np.ndarray,
+    arr_p: np.ndarray,
+    arr_lane: np.ndarray,
+    seg_track: np.ndarray,
+    seg_p: np.ndarray,
+    seg_v: np.ndarray,
+    seg_t: np.ndarray,
+    seg_until: np.ndarray,
+    f_prev: float,
+    adjust: float,
+    offsets: np.ndarray,
+    min_flight_time: float,
+    gap: float,
+    margin: float,
+    swing_time: float,
+    v_max: float,
+    a_max: float,
+    exact_law: bool,
+    max_tilt: float,
+    cos_tilt: float,
+    sin_tilt: float,
+    alpha: float,
+    contact_offset: float,
+    square: float,
+) -> tuple[int, float, np.ndarray, np.ndarray, bool, float, np.ndarray]:
+    """:func:`flight_time` then :func:`hit_numbers` (target: ``points_there[lane]``) in one
+    call: (status, flight time, v_out, normal, tilt limited, racket normal speed, blade
+    centre at the impact)."""
+    target = points_there[lane]
+    if adjust > 0.0:
+        F = flight_time(
+            F, t_hit, p_hit, target, track, there, points_there, arr_track, arr_arm, arr_t,
+            arr_p, arr_lane, seg_track, seg_p, seg_v, seg_t, seg_until, f_prev, adjust,
+            offsets, min_flight_time, gap, margin, swing_time, v_max, a_max,
+        )  # fmt: skip
+    status, v_out, n, limited, vn, racket_hit = hit_numbers(
+        F, p_hit, v_in, target, nominal, exact_law, max_tilt, cos_tilt, sin_tilt, alpha,
+        contact_offset, square,
+    )  # fmt: skip
+    return status, F, v_out, n, limited, vn, racket_hit

@@ -534,21 +534,18 @@ class Planner:
         points_there = self.pattern.points[there]
         target = points_there[arr.lane]
         F = nominal_flight_time(pp, arr.p, target)
-        if pp.flight_time_adjust_s > 0.0:
-            s = self._segments
-            same = previous is not None and previous.track == arr.track
-            F = fastplan.flight_time(
-                F, arr.t, arr.p, target, arr.track, there, points_there,
-                table.track, table.arm, table.t, table.p, table.lane,
-                s.track, s.p, s.v, s.t, s.until,
-                previous.flight_time if same else math.nan,
-                pp.flight_time_adjust_s, self._offsets, pp.min_flight_time_s,
-                pp.ball_clearance_m, pp.timing_margin_s, pp.swing_time_s,
-                pp.racket_speed_max, pp.racket_acceleration_max,
-            )  # fmt: skip
+        s = self._segments
+        same = previous is not None and previous.track == arr.track
         max_tilt, cos_tilt, sin_tilt = self._tilt
-        status, v_out, n, limited, vn, racket_hit = fastplan.hit_numbers(
-            F, arr.p, arr.v, target, self.pattern.normals[arr.arm][arr.lane],
+        status, F, v_out, n, limited, vn, racket_hit = fastplan.plan_numbers(
+            F, arr.t, arr.p, arr.v, arr.track, there, points_there, arr.lane,
+            self.pattern.normals[arr.arm][arr.lane],
+            table.track, table.arm, table.t, table.p, table.lane,
+            s.track, s.p, s.v, s.t, s.until,
+            previous.flight_time if same else math.nan,
+            pp.flight_time_adjust_s, self._offsets, pp.min_flight_time_s,
+            pp.ball_clearance_m, pp.timing_margin_s, pp.swing_time_s,
+            pp.racket_speed_max, pp.racket_acceleration_max,
             pp.normal_law == "exact", max_tilt, cos_tilt, sin_tilt, self.alpha,
             self.contact_offset, 2.0,
         )  # fmt: skip

@@ -70,19 +70,33 @@ def state_at(t, t0, t1, block):
 
 
 @numba.njit(cache=True)
+def _rates(c, i, tau):
+    """Coordinate ``i`` of :func:`_evaluate`'s velocity and acceleration at τ."""
+    v = c[1, i] + tau * (
+        2 * c[2, i] + tau * (3 * c[3, i] + tau * (4 * c[4, i] + tau * 5 * c[5, i]))
+    )
+    a = 2 * c[2, i] + tau * (6 * c[3, i] + tau * (12 * c[4, i] + tau * 20 * c[5, i]))
+    return v, a
+
+
+@numba.njit(cache=True)
 def _peaks(coeffs, duration):
-    """Largest ‖velocity‖ over a segment of ``duration`` [s] and the acceleration of largest
-    norm, at :data:`_SAMPLES` (compiled: the planner checks every candidate plan's approach at
-    every frame)."""
+    """Largest ‖velocity‖ over a segment of ``duration`` [s] in ℝ³ and the acceleration of
+    largest norm, at :data:`_SAMPLES` (compiled: the planner checks every candidate plan's
+    approach at every frame; :func:`_evaluate`'s numbers, without an array per sample)."""
     speed = -1.0
     largest = -1.0
-    accel = np.zeros(coeffs.shape[1])
+    accel = np.zeros(3)
     for s in _SAMPLES:
-        _, v, a = _evaluate(coeffs, s * duration)
-        speed = max(speed, math.sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]))
-        norm = math.sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2])
+        tau = s * duration
+        v0, a0 = _rates(coeffs, 0, tau)
+        v1, a1 = _rates(coeffs, 1, tau)
+        v2, a2 = _rates(coeffs, 2, tau)
+        speed = max(speed, math.sqrt((v0 * v0 + v1 * v1) + v2 * v2))
+        norm = math.sqrt((a0 * a0 + a1 * a1) + a2 * a2)
         if norm > largest:
-            largest, accel = norm, a
+            largest = norm
+            accel[0], accel[1], accel[2] = a0, a1, a2
     return speed, accel
 
 

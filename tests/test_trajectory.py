@@ -1,6 +1,8 @@
 """Quintic segments and a racket's reference: the compiled readers give exactly the readable
 definitions' numbers (the runs are bit-identical to them)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -98,3 +100,21 @@ def test_the_compiled_hit_path_is_the_chain_of_quintics_bit_for_bit():
         for k in range(4):
             assert np.array_equal(position[k], path.position[k].block)
             assert np.array_equal(normal[k], path.normal[k].block)
+
+
+def test_the_peaks_kernel_is_the_sampled_readers_bit_for_bit():
+    """`_peaks` gives what :func:`_evaluate` at each of the samples gives (its definition)."""
+    from engine.trajectory import _SAMPLES, _peaks
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        q = Quintic.between(0.0, rng.uniform(1e-6, 1.0), _random_state(rng), _random_state(rng))
+        speed, largest, accel = -1.0, -1.0, np.zeros(3)
+        for s in _SAMPLES:
+            _, v, a = _evaluate(q.coeffs, s * q.duration)
+            speed = max(speed, math.sqrt((v[0] * v[0] + v[1] * v[1]) + v[2] * v[2]))
+            norm = math.sqrt((a[0] * a[0] + a[1] * a[1]) + a[2] * a[2])
+            if norm > largest:
+                largest, accel = norm, a
+        got_speed, got_accel = _peaks(q.coeffs, q.duration)
+        assert got_speed == speed and np.array_equal(got_accel, accel)
