@@ -27,21 +27,27 @@ def arrival(
     nominal ``points`` (k, 3), at the one nearest horizontally to where it comes down:
     (time from now [s], position, velocity, index of the point, horizontal distance [m]).
     ``heights`` are the distinct heights of the points, ascending; the index is −1 if the ball
-    descends through none of them. Ties go to the lower height, then to the lower index."""
-    best = (0.0, p, v, -1, math.inf)
+    descends through none of them. Ties go to the lower height, then to the lower index.
+    Where it comes down is :func:`propagate`'s, written out for x and y (no arrays per
+    height)."""
+    best_dt, best_k, best_dist = 0.0, -1, math.inf
     for z in heights:
         dt = descent_time(p, v, z)
         if dt is None:
             continue
-        q, u = propagate(p, v, dt)
+        qx = p[0] + v[0] * dt + 0.5 * GRAVITY[0] * dt * dt
+        qy = p[1] + v[1] * dt + 0.5 * GRAVITY[1] * dt * dt
         for k in range(points.shape[0]):
             if points[k, 2] != z:
                 continue
-            dx, dy = points[k, 0] - q[0], points[k, 1] - q[1]
+            dx, dy = points[k, 0] - qx, points[k, 1] - qy
             dist = math.sqrt(dx * dx + dy * dy)
-            if best[3] < 0 or dist < best[4]:
-                best = (dt, q, u, k, dist)
-    return best
+            if best_k < 0 or dist < best_dist:
+                best_dt, best_k, best_dist = dt, k, dist
+    if best_k < 0:
+        return 0.0, p, v, -1, math.inf
+    q, u = propagate(p, v, best_dt)
+    return best_dt, q, u, best_k, best_dist
 
 
 @numba.njit(cache=True)

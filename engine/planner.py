@@ -356,14 +356,14 @@ class ArmPlanner:
                 self.plan = None
                 self._to_rest(t)
             return
-        if (
-            current is not None
-            and current.track == plan.track
-            and t >= current.t_hit - self.freeze_time
-        ):
+        if current is not None and current.track == plan.track and self.frozen(t):
             return  # too close to the impact to change anything
         self.plan = plan
         self._to_hit(t, plan)
+
+    def frozen(self, t: float) -> bool:
+        """Whether the plan can no longer change (from ``freeze_time`` before its impact)."""
+        return self.plan is not None and t >= self.plan.t_hit - self.freeze_time
 
     def committed(self, t: float) -> bool:
         """Whether the racket is bound to its plan's ball (from ``commit_time`` before its
@@ -679,6 +679,7 @@ class Planner:
         """Re-plan every racket's next hit from the current estimates, with the model's α of
         eq. (3) (the observer's: it owns the model α, and learns it if asked to) and the
         arms' current ``states`` (joint encoders: what their joints can do at this pose)."""
+        pp = self.params
         self.alpha = alpha
         self._states = states
         for a in self.arms:
@@ -693,12 +694,13 @@ class Planner:
             if a.committed(t):
                 self.lanes[current.track] = current.lane
                 arr = next((x for x in mine if x.track == current.track), None)
-                if arr is not None and abs(arr.t - current.t_hit) < self.params.replan_tolerance_s:
+                replan = arr is not None and abs(arr.t - current.t_hit) < pp.replan_tolerance_s
+                if replan and not a.frozen(t):  # (set_plan would keep a frozen plan)
                     a.set_plan(t, self._plan_hit(arr, table, current))
                 continue
             chosen = None
             for x in mine:
-                if x.t < t + self.params.min_lead_s:
+                if x.t < t + pp.min_lead_s:
                     continue
                 same = current is not None and current.track == x.track
                 plan = self._plan_hit(x, table, current if same else None)

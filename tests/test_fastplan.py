@@ -274,3 +274,36 @@ def test_closest_approach_and_clearance_are_the_array_versions_bit_for_bit():
             flight_times, t_hit, p_hit, target, np.zeros(0), np.zeros(0), 1, *segs
         )
         assert np.array_equal(clear, _array_clearance(flight_times, t_hit, p_hit, target, 1, *segs))
+
+
+@numba.njit
+def _array_arrival(p, v, heights, points):
+    """`fastplan.arrival` as it was, propagating the ball to each height (the specification)."""
+    best = (0.0, p, v, -1, math.inf)
+    for z in heights:
+        dt = flight.descent_time(p, v, z)
+        if dt is None:
+            continue
+        q, u = flight.propagate(p, v, dt)
+        for k in range(points.shape[0]):
+            if points[k, 2] != z:
+                continue
+            dx, dy = points[k, 0] - q[0], points[k, 1] - q[1]
+            dist = math.sqrt(dx * dx + dy * dy)
+            if best[3] < 0 or dist < best[4]:
+                best = (dt, q, u, k, dist)
+    return best
+
+
+def test_arrival_is_the_version_that_propagates_to_each_height():
+    rng = np.random.default_rng(15)
+    found = 0
+    for _ in range(3000):
+        points = rng.normal(size=(rng.integers(1, 6), 3)) * [0.3, 0.3, 0.05]
+        points[:, 2] = np.round(points[:, 2], 2)  # some share a height
+        heights = np.unique(points[:, 2])
+        p, v = rng.normal(size=3) * 0.5, rng.normal(size=3) * [1.0, 1.0, 3.0]
+        got, want = fastplan.arrival(p, v, heights, points), _array_arrival(p, v, heights, points)
+        assert _same(tuple(got), tuple(want))
+        found += want[3] >= 0
+    assert 500 < found < 2900
