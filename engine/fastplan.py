@@ -1,11 +1,13 @@
 """Compiled kernels of the planner's per-frame work (`engine.planner`).
 
-The planner re-plans at every camera frame: for each ball where it comes down at each racket,
-and for each throw it plans the timing room and the clearance from the other balls of each
-candidate flight time (17 by default). In numpy that is many calls on arrays of three
-numbers, each costing far more in overhead than in arithmetic; these kernels do the same
-floating-point operations in the same order, so the plans are bit-identical. The flight
-formulas themselves are eq. (1)'s, in `engine.flight`.
+The planner re-plans at every camera frame: for each ball where it comes down at each racket
+and which racket takes it, and for each throw it plans the timing room and the clearance from
+the other balls of each candidate flight time (17 by default), then the throw's velocity, the
+racket's normal and speed, and whether the racket can get there. In numpy that is many calls
+on arrays of three numbers, each costing far more in overhead than in arithmetic; these
+kernels do the same floating-point operations in the same order (norms as numpy's, √ of
+BLAS's dot), so the plans are bit-identical. The flight formulas themselves are eq. (1)'s, in
+`engine.flight`.
 """
 
 from __future__ import annotations

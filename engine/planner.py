@@ -470,7 +470,8 @@ class Planner:
 
     def _arrival(self, est: BallEstimate, arm: int) -> Arrival | None:
         """Where and when ``est`` descends through racket ``arm``'s impact height(s), at the
-        nominal point nearest to where it comes down."""
+        nominal point nearest to where it comes down (per ball and racket what
+        `fastplan.arrivals` computes for all balls in :meth:`predict_arrivals`)."""
         dt, p, v, lane, dist = fastplan.arrival(
             est.p, est.v, self._heights[arm], self.pattern.points[arm]
         )
