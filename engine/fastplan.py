@@ -18,6 +18,7 @@ import numba
 import numpy as np
 
 from .flight import GRAVITY, closest_approach, descent_time, propagate, throw_velocities
+from .kinematics import _joint_acceleration_ratio  # the kernel of joint_acceleration_ratio
 from .trajectory import _peaks, segment_block, state_at
 
 
@@ -390,3 +391,34 @@ def plan_numbers(
         contact_offset, square,
     )  # fmt: skip
     return status, F, v_out, n, limited, vn, racket_hit
+
+
+@numba.njit(cache=True)
+def approach_fits(
+    t: float,
+    t0: float,
+    t1: float,
+    block: np.ndarray,
+    t_hit: float,
+    racket_hit: np.ndarray,
+    v_normal: float,
+    normal: np.ndarray,
+    speed_limit: float,
+    accel_limit: float,
+    ratio_limit: float,
+    J: np.ndarray,
+    ddq_max: np.ndarray,
+) -> bool:
+    """`Planner._reachable`'s test of :func:`approach_peaks`' approach: its peak speed within
+    ``speed_limit``, its largest acceleration within ``accel_limit`` and, given the arm's
+    Jacobian ``J`` and joint acceleration limits ``ddq_max`` (``J`` empty: not known), within
+    ``ratio_limit`` of them (`engine.kinematics.joint_acceleration_ratio`, only when the
+    first two hold)."""
+    speed, accel, accel_norm = approach_peaks(t, t0, t1, block, t_hit, racket_hit, v_normal, normal)
+    if speed > speed_limit:
+        return False
+    if accel_norm > accel_limit:
+        return False
+    if J.size == 0:
+        return True
+    return _joint_acceleration_ratio(J, ddq_max, accel) <= ratio_limit

@@ -31,6 +31,10 @@ from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
 from .rotations import rotate_towards
 from .trajectory import Quintic, State, segment_block, state_at
 
+_NO_JACOBIAN = np.zeros((6, 0))
+_NO_LIMITS = np.zeros(0)
+"""what :meth:`Planner._reachable` gives its kernel when the arms' states are not known"""
+
 
 @dataclass
 class HitPlan:
@@ -736,16 +740,29 @@ class Planner:
         """Whether the racket can get from its reference now to ``plan`` within the racket
         speed and acceleration a move may need (``racket_*_limit``) and within its joints'
         acceleration limits at its current pose. The ball it is already after keeps it while
-        it needs no more than ``keep_margin`` times that."""
+        it needs no more than ``keep_margin`` times that (compiled: :meth:`_reachable_readable`
+        is its definition)."""
         pp = self.params
         t0, t1, block, _ = arm._in_force(t)
-        speed, accel, accel_norm = fastplan.approach_peaks(
-            t, t0, t1, block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal
-        )  # arm.approach(t, plan).peaks(), and np.linalg.norm(accel)
+        f = pp.keep_margin if keep else 1.0
+        states = self._states
+        if states is not None:
+            J, ddq_max = states[arm.index].J, states[arm.index].ddq_max
+        else:
+            J, ddq_max = _NO_JACOBIAN, _NO_LIMITS
+        return fastplan.approach_fits(
+            t, t0, t1, block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal,
+            f * pp.racket_speed_limit, f * pp.racket_acceleration_limit, f, J, ddq_max,
+        )  # fmt: skip
+
+    def _reachable_readable(self, arm: ArmPlanner, t: float, plan: HitPlan, *, keep: bool) -> bool:
+        """:meth:`_reachable`, readable (its definition)."""
+        pp = self.params
+        speed, accel = arm.approach(t, plan).peaks()
         f = pp.keep_margin if keep else 1.0
         if speed > f * pp.racket_speed_limit:
             return False
-        if accel_norm > f * pp.racket_acceleration_limit:
+        if float(np.linalg.norm(accel)) > f * pp.racket_acceleration_limit:
             return False
         states = self._states
         if states is not None:

@@ -43,7 +43,7 @@ class Mirror:
     """Wraps the planner's fast paths to compare each call with its readable version."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        self.counts = dict.fromkeys(("plan", "reach", "path", "limited", "nudged"), 0)
+        self.counts = dict.fromkeys(("plan", "reach", "fits", "path", "limited", "nudged"), 0)
         plan_hit, reachable, to_hit = Planner._plan_hit, Planner._reachable, ArmPlanner._to_hit
 
         def checked_plan_hit(planner, arr, table, previous):
@@ -61,8 +61,11 @@ class Mirror:
             )
             speed, accel = arm.approach(t, plan).peaks()
             assert _same(got, (speed, accel, float(np.linalg.norm(accel))))
+            fits = reachable(planner, arm, t, plan, keep=keep)
+            assert fits is planner._reachable_readable(arm, t, plan, keep=keep)
             self.counts["reach"] += 1
-            return reachable(planner, arm, t, plan, keep=keep)
+            self.counts["fits"] += fits
+            return fits
 
         def checked_to_hit(arm, t, plan):
             want = _readable_to_hit(arm, t, plan)
@@ -95,7 +98,10 @@ def test_every_fast_plan_path_and_approach_is_the_readable_one(preset, changes, 
     mirror = Mirror(monkeypatch)
     Simulation(params, seed=seed).run(4.0)
     c = mirror.counts
-    assert c["plan"] > 200 and c["reach"] > 100 and c["path"] > 200, c
+    assert c["plan"] > 200 and c["path"] > 200, c
+    assert c["reach"] > 100 and c["fits"] > 0, c
+    if preset == "three_ball_cascade":
+        assert c["fits"] < c["reach"], c  # some approaches do not fit
     if changes:
         assert c["limited"] > 20, c
     else:
@@ -307,3 +313,17 @@ def test_arrival_is_the_version_that_propagates_to_each_height():
         assert _same(tuple(got), tuple(want))
         found += want[3] >= 0
     assert 500 < found < 2900
+
+
+def test_without_the_arms_states_the_fast_paths_are_the_readable_ones(monkeypatch):
+    """Planner.update without joint states (as the planner's own tests call it)."""
+    from tests.test_planner import incoming
+
+    pp = PlannerParams()
+    mirror = Mirror(monkeypatch)
+    planner = Planner(pp, contact_offset=0.023, ball_count=2)
+    a = incoming(0, 0.0, 0.40, pp.left[0].position)
+    b = incoming(1, 0.0, 0.45, pp.left[2].position)
+    for t in np.arange(0.0, 0.47, 0.005):
+        planner.update(float(t), [a, b] if t < 0.40 else [b], pp.alpha)
+    assert mirror.counts["reach"] > 20 and mirror.counts["path"] > 20, mirror.counts
