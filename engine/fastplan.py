@@ -64,19 +64,16 @@ def arrivals(
     points1: np.ndarray,
     reach: float,
     hysteresis: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray]:
     """The racket each ball (at ``p[i]``, ``v[i]``; last given to racket ``owner[i]``, −1:
     none) comes down at, as `Planner.predict_arrivals` chooses it: the nearer of its
     :func:`arrival` at each racket within ``reach`` of a nominal point (racket 0 on a tie),
-    the owner's while it is no more than ``hysteresis`` farther. Per ball: (racket, −1 if
-    none; time from now [s]; position; velocity; index of the point; distance [m])."""
+    the owner's while it is no more than ``hysteresis`` farther. Per ball, as two arrays (one
+    array returned costs less than one per quantity): (racket, −1 if none; index of the
+    point) and (time from now [s]; position (3); velocity (3); distance [m])."""
     n = p.shape[0]
-    arm = np.full(n, -1, dtype=np.int64)
-    dt = np.zeros(n)
-    q = np.zeros((n, 3))
-    u = np.zeros((n, 3))
-    lane = np.zeros(n, dtype=np.int64)
-    dist = np.zeros(n)
+    choice = np.full((n, 2), -1, dtype=np.int64)
+    numbers = np.zeros((n, 8))
     for i in range(n):
         a0 = arrival(p[i], v[i], heights0, points0)
         a1 = arrival(p[i], v[i], heights1, points1)
@@ -91,8 +88,9 @@ def arrivals(
         elif owner[i] == 1 and ok1 and a1[4] <= d_best + hysteresis:
             best = 1
         a = a1 if best == 1 else a0
-        arm[i], dt[i], q[i], u[i], lane[i], dist[i] = best, a[0], a[1], a[2], a[3], a[4]
-    return arm, dt, q, u, lane, dist
+        choice[i, 0], choice[i, 1] = best, a[3]
+        numbers[i, 0], numbers[i, 1:4], numbers[i, 4:7], numbers[i, 7] = a[0], a[1], a[2], a[4]
+    return choice, numbers
 
 
 @numba.njit(cache=True)

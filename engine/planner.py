@@ -492,20 +492,22 @@ class Planner:
         another ball's lane). The tracks of ``estimates`` are distinct."""
         pp = self.params
         heights, points = self._heights, self.pattern.points
-        arms, dts, ps, vs, lanes, dists = fastplan.arrivals(
+        choice, numbers = fastplan.arrivals(
             np.array([e.p for e in estimates], dtype=float).reshape(-1, 3),
             np.array([e.v for e in estimates], dtype=float).reshape(-1, 3),
             np.array([self.owners.get(e.track, -1) for e in estimates], dtype=np.int64),
             heights[0], points[0], heights[1], points[1], pp.reach_m, pp.arm_hysteresis_m,
         )  # fmt: skip
         out = []
-        arms, dts, lanes, dists = arms.tolist(), dts.tolist(), lanes.tolist(), dists.tolist()
+        choices, rows = choice.tolist(), numbers.tolist()
         for i, est in enumerate(estimates):
-            arm = arms[i]
+            arm, lane = choices[i]
             if arm < 0:
                 continue
             self.owners[est.track] = arm
-            out.append(Arrival(est.track, arm, est.t + dts[i], ps[i], vs[i], lanes[i], dists[i]))
+            dt, dist = rows[i][0], rows[i][7]
+            p, v = numbers[i, 1:4], numbers[i, 4:7]
+            out.append(Arrival(est.track, arm, est.t + dt, p, v, lane, dist))
         out.sort(key=lambda a: a.t)
         alive = {e.track for e in estimates}
         self.lanes = {k: v for k, v in self.lanes.items() if k in alive}

@@ -197,13 +197,15 @@ def test_arrivals_kernel_chooses_the_racket_as_the_readable_code():
             v = rng.normal(size=3) * [1.5, 0.5, 2.0]
             ests.append(BallEstimate(k, rng.uniform(0, 5), p, v, 0.002, True, None))
         owners = [rng.choice([-1, 0, 1]) for _ in ests]
-        arm, dt, p, v, lane, dist = fastplan.arrivals(
+        choice, numbers = fastplan.arrivals(
             np.array([e.p for e in ests]).reshape(-1, 3),
             np.array([e.v for e in ests]).reshape(-1, 3),
             np.array(owners, dtype=np.int64),
             planner._heights[0], planner.pattern.points[0],
             planner._heights[1], planner.pattern.points[1], pp.reach_m, pp.arm_hysteresis_m,
         )  # fmt: skip
+        arm, lane = choice[:, 0], choice[:, 1]
+        dt, p, v, dist = numbers[:, 0], numbers[:, 1:4], numbers[:, 4:7], numbers[:, 7]
         for i, est in enumerate(ests):
             want = _readable_arrival(planner, est, None if owners[i] < 0 else owners[i])
             chosen[0 if want is None else 1 + want.arm] += 1
