@@ -31,6 +31,10 @@ from .pattern import Pattern, lane_order, move_time, nominal_flight_time, other
 from .rotations import rotate_towards
 from .trajectory import Quintic, State, segment_block, state_at
 
+_NO_JACOBIAN = np.zeros((6, 0))
+_NO_LIMITS = np.zeros(0)
+"""what :meth:`Planner._reachable` gives its kernel when the arms' states are not known"""
+
 
 @dataclass
 class HitPlan:
@@ -99,43 +103,101 @@ class FlightSegments:
 
 
 @dataclass
+class ArrivalTable:
+    """The frame's arrivals (:meth:`Planner.predict_arrivals`) as arrays, for the kernels:
+    ``items[i]`` is track ``track[i]`` at racket ``arm[i]`` at ``t[i]``, ``p[i]``, in lane
+    ``lane[i]``."""
+
+    items: list[Arrival]
+    track: np.ndarray
+    arm: np.ndarray
+    t: np.ndarray
+    p: np.ndarray
+    lane: np.ndarray
+
+    @classmethod
+    def of(cls, arrivals: list[Arrival]) -> ArrivalTable:
+        return cls(
+            arrivals,
+            np.array([a.track for a in arrivals], dtype=np.int64),
+            np.array([a.arm for a in arrivals], dtype=np.int64),
+            np.array([a.t for a in arrivals], dtype=float),
+            np.array([a.p for a in arrivals], dtype=float).reshape(-1, 3),
+            np.array([a.lane for a in arrivals], dtype=np.int64),
+        )
+
+
+@dataclass
 class Path:
     """A racket's reference from now on: quintic segments of the blade centre and of its
-    normal (a vector, normalised when read), in time order."""
+    normal (a vector, normalised when read), in time order; the two share their times."""
 
-    position: list[Quintic]
-    normal: list[Quintic]
+    times: list[list[float]]
+    """(t0, t1) of each segment"""
+    position_blocks: list[np.ndarray]
+    """the blade centre's segments, as their (12, 3) blocks (see `Quintic.block`)"""
+    normal_blocks: list[np.ndarray]
+    """the normal's segments, likewise"""
+
+    @classmethod
+    def of(cls, position: list[Quintic], normal: list[Quintic]) -> Path:
+        """From the segments as quintics (the normal's over the position's times)."""
+        return cls(
+            [[q.t0, q.t1] for q in position], [q.block for q in position], [q.block for q in normal]
+        )
 
     @classmethod
     def holding(cls, t: float, p: np.ndarray, n: np.ndarray) -> Path:
-        return cls(
+        return cls.of(
             [Quintic.between(t, t, State.at_rest(p), State.at_rest(p))],
             [Quintic.between(t, t, State.at_rest(n), State.at_rest(n))],
         )
 
+    @property
+    def position(self) -> list[Quintic]:
+        """The blade centre's segments."""
+        return [
+            Quintic(t0, t1, b) for (t0, t1), b in zip(self.times, self.position_blocks, strict=True)
+        ]
+
+    @property
+    def normal(self) -> list[Quintic]:
+        """The normal's segments."""
+        return [
+            Quintic(t0, t1, b) for (t0, t1), b in zip(self.times, self.normal_blocks, strict=True)
+        ]
+
     def _in_force(self, t: float) -> int:
         """Index of the segment that gives the reference at ``t``: the first that ends after
-        ``t``, else the last (the position's and the normal's segments share their times)."""
-        for i, seg in enumerate(self.position):
-            if t < seg.t1:
+        ``t``, else the last."""
+        for i, (_, t1) in enumerate(self.times):
+            if t < t1:
                 return i
-        return len(self.position) - 1
+        return len(self.times) - 1
+
+    def segments_at(self, t: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(t0, t1, the position's block, the normal's block) of the segment in force at ``t``."""
+        k = self._in_force(t)
+        t0, t1 = self.times[k]
+        return t0, t1, self.position_blocks[k], self.normal_blocks[k]
 
     def state(self, t: float) -> tuple[State, State]:
         """(position state, normal-vector state) at ``t``."""
-        k = self._in_force(t)
-        return self.position[k].at(t), self.normal[k].at(t)
+        t0, t1, p, n = self.segments_at(t)
+        return State(*state_at(t, t0, t1, p)), State(*state_at(t, t0, t1, n))
 
     def reference(self, t: float) -> Reference:
-        k = self._in_force(t)
-        p, n = self.position[k], self.normal[k]
-        return Reference(*_reference(t, p.t0, p.t1, p.block, n.t0, n.t1, n.block))
+        t0, t1, p, n = self.segments_at(t)
+        return Reference(*_reference(t, t0, t1, p, t0, t1, n))
 
     def then(self, t1: float, p: State, n: State) -> None:
         """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
+        t0 = self.times[-1][1]
         last_p, last_n = self.position[-1], self.normal[-1]
-        self.position.append(Quintic.between(last_p.t1, t1, last_p.end, p))
-        self.normal.append(Quintic.between(last_n.t1, t1, last_n.end, n))
+        q = Quintic.between(t0, t1, last_p.end, p)
+        self.times.append([q.t0, q.t1])
+        self.position_blocks.append(q.block)
+        self.normal_blocks.append(Quintic.between(t0, t1, last_n.end, n).block)
 
 
 @numba.njit(cache=True)
@@ -191,6 +253,23 @@ def _hit_segments(
     return times, position, normal
 
 
+@numba.njit(cache=True)
+def _hit_path(
+    t, t0, t1, p_block, n_block, t_hit, racket_hit, v_normal, n, follow, rest_p, rest_n,
+    contact_offset, rest_time,
+):  # fmt: skip
+    """:func:`_hit_segments` from the reference at ``t`` given by the segments in force (over
+    [t0, t1], the blade centre's ``p_block`` and the normal's ``n_block``), back to the rest
+    pose (``rest_p`` − ``contact_offset`` ``rest_n``, ``rest_n``): what
+    :meth:`ArmPlanner._to_hit` builds, in one call."""
+    p, v, a = state_at(t, t0, t1, p_block)
+    x, xd, xdd = state_at(t, t0, t1, n_block)
+    p_rest = rest_p - contact_offset * rest_n
+    return _hit_segments(
+        t, p, v, a, x, xd, xdd, t_hit, racket_hit, v_normal, n, follow, p_rest, rest_n, rest_time
+    )
+
+
 @dataclass
 class ArmPlanner:
     """The reference of one racket: plans are given to it, it turns them into motion.
@@ -234,6 +313,14 @@ class ArmPlanner:
         self.path = Path.holding(t, p, n)
         self.plan = None
 
+    def _in_force(self, t: float) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """:meth:`Path.segments_at` ``t`` of the path (without one, of the rest pose held from
+        ``t``: the state :meth:`_current` gives)."""
+        path = self.path
+        if path is None:
+            path = Path.holding(t, *self.rest_pose())
+        return path.segments_at(t)
+
     def _current(self, t: float) -> tuple[State, State]:
         if self.path is None:
             p, n = self.rest_pose()
@@ -243,36 +330,20 @@ class ArmPlanner:
     def _to_rest(self, t: float) -> None:
         """From the current reference to the rest pose."""
         ps, ns = self._current(t)
-        self.path = Path([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
+        self.path = Path.of([Quintic.between(t, t, ps, ps)], [Quintic.between(t, t, ns, ns)])
         p, n = self.rest_pose()
         self.path.then(t + self.rest_time, State.at_rest(p), State.at_rest(n))
 
     def _to_hit(self, t: float, plan: HitPlan) -> None:
         """From the current reference: approach, impact, follow-through, back to rest."""
-        ps, ns = self._current(t)
-        p_rest, n_rest = self.rest_pose()
-        times, position, normal = _hit_segments(
-            t,
-            ps.p,
-            ps.v,
-            ps.a,
-            ns.p,
-            ns.v,
-            ns.a,
-            plan.t_hit,
-            plan.racket_hit,
-            plan.v_normal,
-            plan.normal,
-            self.swing_time / 2,
-            p_rest,
-            n_rest,
+        t0, t1, p_block, n_block = self._in_force(t)
+        rest_p, rest_n = self.rest
+        times, position, normal = _hit_path(
+            t, t0, t1, p_block, n_block, plan.t_hit, plan.racket_hit, plan.v_normal,
+            plan.normal, self.swing_time / 2, rest_p, rest_n, self.contact_offset,
             self.rest_time,
-        )
-        spans = times.tolist()
-        self.path = Path(
-            [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, position, strict=True)],
-            [Quintic(t0, t1, b) for (t0, t1), b in zip(spans, normal, strict=True)],
-        )
+        )  # fmt: skip
+        self.path = Path(times.tolist(), list(position), list(normal))
 
     def approach(self, t: float, plan: HitPlan) -> Quintic:
         """The approach the racket would take from its reference at ``t`` to ``plan``."""
@@ -289,14 +360,14 @@ class ArmPlanner:
                 self.plan = None
                 self._to_rest(t)
             return
-        if (
-            current is not None
-            and current.track == plan.track
-            and t >= current.t_hit - self.freeze_time
-        ):
+        if current is not None and current.track == plan.track and self.frozen(t):
             return  # too close to the impact to change anything
         self.plan = plan
         self._to_hit(t, plan)
+
+    def frozen(self, t: float) -> bool:
+        """Whether the plan can no longer change (from ``freeze_time`` before its impact)."""
+        return self.plan is not None and t >= self.plan.t_hit - self.freeze_time
 
     def committed(self, t: float) -> bool:
         """Whether the racket is bound to its plan's ball (from ``commit_time`` before its
@@ -362,6 +433,13 @@ class Planner:
             a.rest = pattern.rest_point(a.index)
         # the distinct heights of each racket's nominal points: one descent computation each
         self._heights = [np.unique(pts[:, 2]) for pts in pattern.points]
+        # the candidate flight times' offsets from nominal, and the tilt limit, as
+        # _choose_flight_time and rotate_towards compute them
+        adjust = params.flight_time_adjust_s
+        grid = round(2 * adjust / params.flight_time_grid_s) + 1 if adjust > 0.0 else 0
+        self._offsets = np.linspace(-adjust, adjust, grid)
+        max_tilt = math.radians(params.max_tilt_deg)
+        self._tilt = (max_tilt, float(np.cos(max_tilt)), float(np.sin(max_tilt)))
 
     def reset(self) -> None:
         for a in self.arms:
@@ -396,7 +474,8 @@ class Planner:
 
     def _arrival(self, est: BallEstimate, arm: int) -> Arrival | None:
         """Where and when ``est`` descends through racket ``arm``'s impact height(s), at the
-        nominal point nearest to where it comes down."""
+        nominal point nearest to where it comes down (per ball and racket what
+        `fastplan.arrivals` computes for all balls in :meth:`predict_arrivals`)."""
         dt, p, v, lane, dist = fastplan.arrival(
             est.p, est.v, self._heights[arm], self.pattern.points[arm]
         )
@@ -410,31 +489,35 @@ class Planner:
 
         A new track takes the free lane nearest to where it arrives and keeps it (so a ball
         that drifts between lanes is steered back by its next throw instead of joining
-        another ball's lane)."""
+        another ball's lane). The tracks of ``estimates`` are distinct."""
+        pp = self.params
+        heights, points = self._heights, self.pattern.points
+        choice, numbers = fastplan.arrivals(
+            np.array([e.p for e in estimates], dtype=float).reshape(-1, 3),
+            np.array([e.v for e in estimates], dtype=float).reshape(-1, 3),
+            np.array([self.owners.get(e.track, -1) for e in estimates], dtype=np.int64),
+            heights[0], points[0], heights[1], points[1], pp.reach_m, pp.arm_hysteresis_m,
+        )  # fmt: skip
         out = []
-        hysteresis = self.params.arm_hysteresis_m
-        for est in estimates:
-            cands = [a for a in (self._arrival(est, 0), self._arrival(est, 1)) if a is not None]
-            cands = [a for a in cands if a.distance <= self.params.reach_m]
-            if not cands:
+        choices, rows = choice.tolist(), numbers.tolist()
+        for i, est in enumerate(estimates):
+            arm, lane = choices[i]
+            if arm < 0:
                 continue
-            best = min(cands, key=lambda a: a.distance)
-            owner = self.owners.get(est.track)
-            kept = next((a for a in cands if a.arm == owner), None)
-            if kept is not None and kept.distance <= best.distance + hysteresis:
-                best = kept  # the same racket while the ball is about as near the other
-            self.owners[est.track] = best.arm
-            out.append(best)
+            self.owners[est.track] = arm
+            dt, dist = rows[i][0], rows[i][7]
+            p, v = numbers[i, 1:4], numbers[i, 4:7]
+            out.append(Arrival(est.track, arm, est.t + dt, p, v, lane, dist))
         out.sort(key=lambda a: a.t)
         alive = {e.track for e in estimates}
         self.lanes = {k: v for k, v in self.lanes.items() if k in alive}
         self.owners = {k: v for k, v in self.owners.items() if k in alive}
         n_lanes = self.pattern.lanes
         taken = {v for v in self.lanes.values() if v < n_lanes}
-        rank = {lane: i for i, lane in enumerate(lane_order(n_lanes))}
         for a in out:
             lane = self.lanes.get(a.track)
             if lane is None or lane >= n_lanes:
+                rank = {k: i for i, k in enumerate(lane_order(n_lanes))}
                 pts = self.pattern.points[a.arm][:n_lanes]
                 dist = np.hypot(*(pts[:, :2] - a.p[:2]).T)
                 # nearest first; lanes about as near (1 cm) in the order balls take them, so
@@ -449,7 +532,55 @@ class Planner:
 
     # -- planning ------------------------------------------------------------------------------
 
-    def _plan_hit(self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None) -> HitPlan:
+    def _plan_hit(self, arr: Arrival, table: ArrivalTable, previous: HitPlan | None) -> HitPlan:
+        """The plan for ``arr`` among the frame's arrivals ``table``: :meth:`_plan_hit_readable`'s,
+        bit for bit, by the kernels of `engine.fastplan` (the readable code takes the rare
+        case they leave to it)."""
+        pp = self.params
+        there = other(arr.arm)
+        points_there = self.pattern.points[there]
+        target = points_there[arr.lane]
+        F = nominal_flight_time(pp, arr.p, target)
+        s = self._segments
+        same = previous is not None and previous.track == arr.track
+        max_tilt, cos_tilt, sin_tilt = self._tilt
+        status, F, v_out, n, limited, vn, racket_hit = fastplan.plan_numbers(
+            F, arr.t, arr.p, arr.v, arr.track, there, points_there, arr.lane,
+            self.pattern.normals[arr.arm][arr.lane],
+            table.track, table.arm, table.t, table.p, table.lane,
+            s.track, s.p, s.v, s.t, s.until,
+            previous.flight_time if same else math.nan,
+            pp.flight_time_adjust_s, self._offsets, pp.min_flight_time_s,
+            pp.ball_clearance_m, pp.timing_margin_s, pp.swing_time_s,
+            pp.racket_speed_max, pp.racket_acceleration_max,
+            pp.normal_law == "exact", max_tilt, cos_tilt, sin_tilt, self.alpha,
+            self.contact_offset, 2.0,
+        )  # fmt: skip
+        if status != 0:
+            return self._plan_hit_readable(arr, table.items, previous)
+        return HitPlan(
+            arm=arr.arm,
+            track=arr.track,
+            t_hit=arr.t,
+            ball_hit=arr.p,
+            v_in=arr.v,
+            v_out=v_out,
+            normal=n,
+            v_normal=vn,
+            racket_hit=racket_hit,
+            target=target,
+            lane=arr.lane,
+            flight_time=F,
+            tilt_limited=limited,
+        )
+
+    def _plan_hit_readable(
+        self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None
+    ) -> HitPlan:
+        """The plan for ``arr`` (the readable definition of :meth:`_plan_hit`): the throw to
+        the other racket's point of its lane, its flight time chosen by
+        :meth:`_choose_flight_time`, the normal by the law and the tilt limit, the racket's
+        normal speed by eq. (3)."""
         pp = self.params
         target = self.pattern.points[other(arr.arm)][arr.lane]
         F = nominal_flight_time(pp, arr.p, target)
@@ -555,6 +686,7 @@ class Planner:
         """Re-plan every racket's next hit from the current estimates, with the model's α of
         eq. (3) (the observer's: it owns the model α, and learns it if asked to) and the
         arms' current ``states`` (joint encoders: what their joints can do at this pose)."""
+        pp = self.params
         self.alpha = alpha
         self._states = states
         for a in self.arms:
@@ -562,21 +694,23 @@ class Planner:
         arrivals = self.predict_arrivals(estimates)
         self.arrivals = arrivals
         self._segments = self._flight_segments(t, estimates, arrivals)
+        table = ArrivalTable.of(arrivals)
         for a in self.arms:
             mine = [x for x in arrivals if x.arm == a.index]
             current = a.plan
             if a.committed(t):
                 self.lanes[current.track] = current.lane
                 arr = next((x for x in mine if x.track == current.track), None)
-                if arr is not None and abs(arr.t - current.t_hit) < self.params.replan_tolerance_s:
-                    a.set_plan(t, self._plan_hit(arr, arrivals, current))
+                replan = arr is not None and abs(arr.t - current.t_hit) < pp.replan_tolerance_s
+                if replan and not a.frozen(t):  # (set_plan would keep a frozen plan)
+                    a.set_plan(t, self._plan_hit(arr, table, current))
                 continue
             chosen = None
             for x in mine:
-                if x.t < t + self.params.min_lead_s:
+                if x.t < t + pp.min_lead_s:
                     continue
                 same = current is not None and current.track == x.track
-                plan = self._plan_hit(x, arrivals, current if same else None)
+                plan = self._plan_hit(x, table, current if same else None)
                 if self._reachable(a, t, plan, keep=same):
                     chosen = plan
                     break
@@ -608,7 +742,23 @@ class Planner:
         """Whether the racket can get from its reference now to ``plan`` within the racket
         speed and acceleration a move may need (``racket_*_limit``) and within its joints'
         acceleration limits at its current pose. The ball it is already after keeps it while
-        it needs no more than ``keep_margin`` times that."""
+        it needs no more than ``keep_margin`` times that (compiled: :meth:`_reachable_readable`
+        is its definition)."""
+        pp = self.params
+        t0, t1, block, _ = arm._in_force(t)
+        f = pp.keep_margin if keep else 1.0
+        states = self._states
+        if states is not None:
+            J, ddq_max = states[arm.index].J, states[arm.index].ddq_max
+        else:
+            J, ddq_max = _NO_JACOBIAN, _NO_LIMITS
+        return fastplan.approach_fits(
+            t, t0, t1, block, plan.t_hit, plan.racket_hit, plan.v_normal, plan.normal,
+            f * pp.racket_speed_limit, f * pp.racket_acceleration_limit, f, J, ddq_max,
+        )  # fmt: skip
+
+    def _reachable_readable(self, arm: ArmPlanner, t: float, plan: HitPlan, *, keep: bool) -> bool:
+        """:meth:`_reachable`, readable (its definition)."""
         pp = self.params
         speed, accel = arm.approach(t, plan).peaks()
         f = pp.keep_margin if keep else 1.0
