@@ -18,6 +18,7 @@ import numba
 import numpy as np
 
 from .flight import GRAVITY, closest_approach, descent_time, propagate, throw_velocities
+from .impact import norm, normal_eq4, normal_exact, racket_normal_speed
 from .kinematics import _joint_acceleration_ratio  # the kernel of joint_acceleration_ratio
 from .trajectory import _peaks, segment_block, state_at
 
@@ -142,13 +143,6 @@ def room_and_clearance(
 
 
 @numba.njit(cache=True)
-def norm(x: np.ndarray) -> float:
-    """‖x‖ as ``np.linalg.norm`` computes it for a vector: √(x·x), the dot product BLAS's
-    (numba's own norm calls BLAS's nrm2, which may differ in the last bit)."""
-    return math.sqrt(np.dot(x, x))
-
-
-@numba.njit(cache=True)
 def move_time(
     p_from: np.ndarray, p_to: np.ndarray, swing_time: float, v_max: float, a_max: float
 ) -> float:
@@ -263,10 +257,11 @@ def hit_numbers(
     square: float,
 ) -> tuple[int, np.ndarray, np.ndarray, bool, float, np.ndarray]:
     """The rest of a hit plan once its flight time ``F`` is chosen (`Planner._plan_hit`):
-    (status, v_out, normal, tilt limited, racket normal speed, blade centre at the impact),
-    by `flight.throw_velocity`, `impact.normal_exact` or `impact.normal_eq4`,
-    `rotations.rotate_towards` (``cos_tilt``, ``sin_tilt``: numpy's cos and sin of
-    ``max_tilt``) and `impact.racket_normal_speed`.
+    (status, v_out, normal, tilt limited, racket normal speed, blade centre at the impact):
+    the throw as `flight.throw_velocity` has it, the normal by `impact.normal_exact` or
+    `impact.normal_eq4` and its speed by `impact.racket_normal_speed` (called: eq. (3) and
+    (4) have their one home there), the tilt limit as `rotations.rotate_towards` has it
+    (``cos_tilt``, ``sin_tilt``: numpy's cos and sin of ``max_tilt``).
 
     ``square`` is 2.0, given at run time: F**square then calls libm's pow as Python's F**2
     does (LLVM would turn a constant 2.0 into F·F, which differs from pow in the last bit about
@@ -274,12 +269,7 @@ def hit_numbers(
     the nominal direction is within 1e-12 rad of ``max_tilt``: numpy's arccos may round
     differently from libm's, so that rare case is left to the readable code; else 0."""
     v_out = (target - p_hit - 0.5 * GRAVITY * F**square) / F
-    if exact_law:
-        d = v_out - v_in
-        n = d / norm(d)
-    else:
-        d = v_out / norm(v_out) - v_in / norm(v_in)
-        n = d / norm(d)
+    n = normal_exact(v_in, v_out) if exact_law else normal_eq4(v_in, v_out)
     # rotations.rotate_towards, its cross products written out as rotations.cross has them
     nominal = nominal / norm(nominal)
     c = min(max(np.dot(n, nominal), -1.0), 1.0)
@@ -310,7 +300,7 @@ def hit_numbers(
             )
             n = nominal * cos_tilt + side * sin_tilt
             n = n / norm(n)
-    vn = (np.dot(v_out, n) + alpha * np.dot(v_in, n)) / (1.0 + alpha)
+    vn = racket_normal_speed(v_in, v_out, n, alpha)
     return 0, v_out, n, limited, vn, p_hit - contact_offset * n
 
 

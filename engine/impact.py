@@ -21,9 +21,14 @@ wanted outgoing velocity:
   leaves in a slightly different direction than wanted.
 
 In both cases the racket's normal speed at impact follows from (3).
+
+The equations are compiled (numba) so that the observer's and the planner's kernels use them
+from here; their numbers are numpy's (3-vector dots through the same BLAS call).
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -44,18 +49,28 @@ def rebound_jacobian(n: np.ndarray, alpha: float) -> np.ndarray:
     return np.eye(3) - (1.0 + alpha) * np.outer(n, n)
 
 
+@numba.njit(cache=True)
 def racket_normal_speed(v_in: np.ndarray, v_out: np.ndarray, n: np.ndarray, alpha: float) -> float:
     """Normal speed v_n [m/s] the racket needs so that (3) gives ``v_out·n`` from ``v_in·n``."""
-    return float((v_out @ n + alpha * (v_in @ n)) / (1.0 + alpha))
+    return (np.dot(v_out, n) + alpha * np.dot(v_in, n)) / (1.0 + alpha)
 
 
+@numba.njit(cache=True)
+def norm(x: np.ndarray) -> float:
+    """‖x‖ as ``np.linalg.norm`` computes it for a vector: √(x·x), the dot product BLAS's
+    (numba's own norm calls BLAS's nrm2, which may differ in the last bit)."""
+    return math.sqrt(np.dot(x, x))
+
+
+@numba.njit(cache=True)
 def normal_exact(v_in: np.ndarray, v_out: np.ndarray) -> np.ndarray:
     """Racket normal from (3): the velocity change is along the normal."""
     d = v_out - v_in
-    return d / np.linalg.norm(d)
+    return d / norm(d)
 
 
+@numba.njit(cache=True)
 def normal_eq4(v_in: np.ndarray, v_out: np.ndarray) -> np.ndarray:
     """Racket normal from the report's heuristic (4), read as the mirror bisector."""
-    d = v_out / np.linalg.norm(v_out) - v_in / np.linalg.norm(v_in)
-    return d / np.linalg.norm(d)
+    d = v_out / norm(v_out) - v_in / norm(v_in)
+    return d / norm(d)
