@@ -188,7 +188,9 @@ class Path:
 
     def reference(self, t: float) -> Reference:
         t0, t1, p, n = self.segments_at(t)
-        return Reference(*_reference(t, t0, t1, p, t0, t1, n))
+        r = np.empty(12)  # one array, four views: a kernel's returned array costs ~0.4 µs
+        _reference(t, t0, t1, p, t0, t1, n, r)
+        return Reference(r[0:3], r[3:6], r[6:9], r[9:12])
 
     def then(self, t1: float, p: State, n: State) -> None:
         """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
@@ -201,18 +203,21 @@ class Path:
 
 
 @numba.njit(cache=True)
-def _reference(t, p_t0, p_t1, p_block, n_t0, n_t1, n_block):
-    """A path's reference at ``t`` from its segments in force (position and normal vector):
-    the blade centre and its velocity, the normal n = x/‖x‖ and the angular velocity
-    ω = n × ṅ with ṅ = (ẋ − n (n·ẋ))/‖x‖ (compiled: it runs every tick; np.dot as numpy's
-    own, so the numbers are the same)."""
+def _reference(t, p_t0, p_t1, p_block, n_t0, n_t1, n_block, out):
+    """A path's reference at ``t`` from its segments in force (position and normal vector),
+    written to ``out`` (12): the blade centre and its velocity, the normal n = x/‖x‖ and the
+    angular velocity ω = n × ṅ with ṅ = (ẋ − n (n·ẋ))/‖x‖ (compiled: it runs every tick;
+    np.dot as numpy's own, so the numbers are the same)."""
     p, v, _ = state_at(t, p_t0, p_t1, p_block)
     x, xd, _ = state_at(t, n_t0, n_t1, n_block)
     m = math.sqrt(np.dot(x, x))
     n = x / m
     nd = (xd - n * np.dot(n, xd)) / m
     w = np.cross(n, nd)
-    return p, v, n, w
+    out[0:3] = p
+    out[3:6] = v
+    out[6:9] = n
+    out[9:12] = w
 
 
 @numba.njit(cache=True)
