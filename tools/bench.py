@@ -33,7 +33,7 @@ from engine import presets  # noqa: E402
 from engine.params import with_value  # noqa: E402
 from engine.qp import build_qp  # noqa: E402
 from engine.simulation import Simulation  # noqa: E402
-from engine.solver import QPSolver  # noqa: E402
+from engine.solver import QPSolver, daqp_form  # noqa: E402
 
 
 def machine() -> str:
@@ -70,7 +70,11 @@ def bench_solvers(n: int) -> None:
     print("| solver | interface | median µs | p99 µs | max ‖θ̇ − θ̇_daqp‖ |")
     print("|---|---|---|---|---|")
     reference = [QPSolver("daqp").solve(pb).x[:7] for pb in problems]
-    rows = [("daqp", "own API (default)"), ("osqp", "own API, warm-started workspace")]
+    rows = [
+        ("daqp", "kept workspace, `daqp.Model` (default)"),
+        ("daqp", "own API, stacked each time, `daqp.solve`"),
+        ("osqp", "own API, warm-started workspace"),
+    ]
     rows += [(s, "qpsolvers") for s in ("daqp", "osqp", "quadprog", "proxqp")]
     for name, how in rows:
         if name not in qpsolvers.available_solvers:
@@ -85,6 +89,13 @@ def bench_solvers(n: int) -> None:
                 times.append(time.perf_counter() - t0)
                 x_prev = sol.x
                 diffs.append(float(np.max(np.abs(sol.x[:7] - ref))) if sol.found else np.inf)
+        elif how.startswith("kept"):  # the controller's compiled path: DAQP's own form
+            solver = QPSolver(name)
+            for k, (pb, ref) in enumerate(zip(problems, reference, strict=True)):
+                C, upper, lower, sense = daqp_form(pb)
+                res = solver.solve_daqp_form(pb.P, pb.q, C, upper, lower, sense, same_H=k > 0)
+                times.append(res.seconds)
+                diffs.append(float(np.max(np.abs(res.x[:7] - ref))) if res.found else np.inf)
         else:
             solver = QPSolver(name)
             for pb, ref in zip(problems, reference, strict=True):
