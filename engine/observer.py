@@ -370,26 +370,19 @@ class Observer:
                 self._cache[key] = m
         return m
 
+    def _crossing_args(self) -> tuple:
+        """The racket history and geometry a search for a blade crossing takes."""
+        h = self.rackets
+        p = self.params
+        return h.t, h.p, h.n, h.v, h.i, self.blade_radius, self.contact_offset, p.racket_speed_bound
+
     def _find_impact(
         self, p: np.ndarray, v: np.ndarray, t0: float, t1: float
     ) -> tuple[float, int, np.ndarray, np.ndarray] | None:
         """First crossing of a racket blade by the free-flight path (p, v at t0) in (t0, t1]:
         (time, racket, its normal and velocity then)."""
         h = self.rackets
-        a, k = _first_crossing(
-            p,
-            v,
-            t0,
-            t1,
-            h.t,
-            h.p,
-            h.n,
-            h.v,
-            h.i,
-            self.blade_radius,
-            self.contact_offset,
-            self.params.racket_speed_bound,
-        )
+        a, k = _first_crossing(p, v, t0, t1, *self._crossing_args())
         if a < 0:
             return None
         return float(h.t[k]), int(a), h.n[a, k].copy(), h.v[a, k].copy()
@@ -537,22 +530,8 @@ class Observer:
             confirmed = tr.updates >= self.params.confirm_detections
             if confirmed_only and not confirmed:
                 continue
-            h = self.rackets
-            p, v, t_hit = _extrapolate(
-                tr.kf.x,
-                tr.t,
-                t,
-                self.params.impact == "model",
-                self.alpha,
-                h.t,
-                h.p,
-                h.n,
-                h.v,
-                h.i,
-                self.blade_radius,
-                self.contact_offset,
-                self.params.racket_speed_bound,
-            )
+            model = self.params.impact == "model"
+            p, v, t_hit = _extrapolate(tr.kf.x, tr.t, t, model, self.alpha, *self._crossing_args())
             t_impact = tr.t_impact if math.isnan(t_hit) else float(t_hit)
             std = float(np.sqrt(np.trace(tr.kf.P[:3, :3]) / 3.0))
             out.append(BallEstimate(tr.id, t, p, v, std, confirmed, t_impact))

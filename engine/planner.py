@@ -396,6 +396,34 @@ class ArmPlanner:
         return self.path.reference(t)
 
 
+def _hit_plan(
+    arr: Arrival,
+    target: np.ndarray,
+    F: float,
+    v_out: np.ndarray,
+    n: np.ndarray,
+    limited: bool,
+    vn: float,
+    racket_hit: np.ndarray,
+) -> HitPlan:
+    """The plan of the hit of arrival ``arr`` from its numbers."""
+    return HitPlan(
+        arm=arr.arm,
+        track=arr.track,
+        t_hit=arr.t,
+        ball_hit=arr.p,
+        v_in=arr.v,
+        v_out=v_out,
+        normal=n,
+        v_normal=vn,
+        racket_hit=racket_hit,
+        target=target,
+        lane=arr.lane,
+        flight_time=F,
+        tilt_limited=limited,
+    )
+
+
 class Planner:
     """Assigns balls to rackets and plans every racket's next hit (see the module docstring)."""
 
@@ -563,21 +591,7 @@ class Planner:
         )  # fmt: skip
         if status != 0:
             return self._plan_hit_readable(arr, table.items, previous)
-        return HitPlan(
-            arm=arr.arm,
-            track=arr.track,
-            t_hit=arr.t,
-            ball_hit=arr.p,
-            v_in=arr.v,
-            v_out=v_out,
-            normal=n,
-            v_normal=vn,
-            racket_hit=racket_hit,
-            target=target,
-            lane=arr.lane,
-            flight_time=F,
-            tilt_limited=limited,
-        )
+        return _hit_plan(arr, target, F, v_out, n, limited, vn, racket_hit)
 
     def _plan_hit_readable(
         self, arr: Arrival, arrivals: list[Arrival], previous: HitPlan | None
@@ -597,21 +611,8 @@ class Planner:
             n, self.pattern.normals[arr.arm][arr.lane], math.radians(pp.max_tilt_deg)
         )
         vn = impact.racket_normal_speed(arr.v, v_out, n, self.alpha)
-        return HitPlan(
-            arm=arr.arm,
-            track=arr.track,
-            t_hit=arr.t,
-            ball_hit=arr.p,
-            v_in=arr.v,
-            v_out=v_out,
-            normal=n,
-            v_normal=vn,
-            racket_hit=arr.p - self.contact_offset * n,
-            target=target,
-            lane=arr.lane,
-            flight_time=F,
-            tilt_limited=limited,
-        )
+        racket_hit = arr.p - self.contact_offset * n
+        return _hit_plan(arr, target, F, v_out, n, limited, vn, racket_hit)
 
     def _choose_flight_time(
         self,
