@@ -195,10 +195,11 @@ class Simulation:
     def _drops_and_launches(self) -> None:
         world = self.world
         t = world.time
-        for i in np.flatnonzero(world.active):
-            if world.out_of_play(i):
+        active = world.active
+        for i in range(MAX_BALLS):  # every tick: plain ints cost less than np.flatnonzero
+            if active[i] and world.out_of_play(i):
                 world.park_ball(i)
-                self.metrics.drop(t, int(i))
+                self.metrics.drop(t, i)
                 self.warning = f"t={t:.2f} s: ball {i} dropped"
                 self._relaunch_at[i] = t + self.params.balls.relaunch_delay_s
         for i, t_re in list(self._relaunch_at.items()):
