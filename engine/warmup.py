@@ -1,5 +1,5 @@
 """Compile the engine's numba kernels once, into numba's on-disk cache (``make install`` runs
-this): without it the first run of a fresh checkout stalls for about 25 s (this machine) at
+this): without it the first run of a fresh checkout stalls for about 45 s (this machine) at
 its first tick and its first camera frames while the kernels compile, and a dashboard opened
 then shows balls that do not move.
 
