@@ -20,7 +20,7 @@ import numpy as np
 from .flight import GRAVITY, closest_approach, descent_time, propagate, throw_velocities
 from .impact import norm, normal_eq4, normal_exact, racket_normal_speed
 from .kinematics import _joint_acceleration_ratio  # the kernel of joint_acceleration_ratio
-from .trajectory import _peaks, segment_block, state_at
+from .trajectory import _peaks, rest_to_rest_time, segment_block, state_at
 
 
 @numba.njit(cache=True)
@@ -147,14 +147,8 @@ def move_time(
     p_from: np.ndarray, p_to: np.ndarray, swing_time: float, v_max: float, a_max: float
 ) -> float:
     """`engine.pattern.move_time` with the speed and acceleration ``v_max``, ``a_max``: the
-    swing plus the shortest quintic rest-to-rest move (`engine.trajectory.rest_to_rest_time`)."""
-    d = norm(p_to - p_from)
-    move = 0.0
-    if d > 0.0:
-        by_speed = 15.0 / 8.0 * d / v_max
-        by_accel = math.sqrt(10.0 / math.sqrt(3.0) * d / a_max)
-        move = by_accel if by_accel > by_speed else by_speed  # Python's max(by_speed, by_accel)
-    return swing_time + move
+    swing plus the shortest quintic rest-to-rest move."""
+    return swing_time + rest_to_rest_time(norm(p_to - p_from), v_max, a_max)
 
 
 @numba.njit(cache=True)
@@ -324,61 +318,6 @@ def approach_peaks(
     c = segment_block(T, p, v, a, racket_hit, v_normal * normal, np.zeros(3))
     speed, accel = _peaks(c[:6], (t + T) - t)  # Quintic.duration: t1 − t0 with t1 = t + T
     return speed, accel, norm(accel)
-
-
-@numba.njit(cache=True)
-def plan_numbers(
-    F: float,
-    t_hit: float,
-    p_hit: np.ndarray,
-    v_in: np.ndarray,
-    track: int,
-    there: int,
-    points_there: np.ndarray,
-    lane: int,
-    nominal: np.ndarray,
-    arr_track: np.ndarray,
-    arr_arm: np.ndarray,
-    arr_t: np.ndarray,
-    arr_p: np.ndarray,
-    arr_lane: np.ndarray,
-    seg_track: np.ndarray,
-    seg_p: np.ndarray,
-    seg_v: np.ndarray,
-    seg_t: np.ndarray,
-    seg_until: np.ndarray,
-    f_prev: float,
-    adjust: float,
-    offsets: np.ndarray,
-    min_flight_time: float,
-    gap: float,
-    margin: float,
-    swing_time: float,
-    v_max: float,
-    a_max: float,
-    exact_law: bool,
-    max_tilt: float,
-    cos_tilt: float,
-    sin_tilt: float,
-    alpha: float,
-    contact_offset: float,
-    square: float,
-) -> tuple[int, float, np.ndarray, np.ndarray, bool, float, np.ndarray]:
-    """:func:`flight_time` then :func:`hit_numbers` (target: ``points_there[lane]``) in one
-    call: (status, flight time, v_out, normal, tilt limited, racket normal speed, blade
-    centre at the impact)."""
-    target = points_there[lane]
-    if adjust > 0.0:
-        F = flight_time(
-            F, t_hit, p_hit, target, track, there, points_there, arr_track, arr_arm, arr_t,
-            arr_p, arr_lane, seg_track, seg_p, seg_v, seg_t, seg_until, f_prev, adjust,
-            offsets, min_flight_time, gap, margin, swing_time, v_max, a_max,
-        )  # fmt: skip
-    status, v_out, n, limited, vn, racket_hit = hit_numbers(
-        F, p_hit, v_in, target, nominal, exact_law, max_tilt, cos_tilt, sin_tilt, alpha,
-        contact_offset, square,
-    )  # fmt: skip
-    return status, F, v_out, n, limited, vn, racket_hit
 
 
 @numba.njit(cache=True)

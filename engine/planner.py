@@ -194,8 +194,9 @@ class Path:
 
     def then(self, t1: float, p: State, n: State) -> None:
         """Append a segment from the current end to (``p``, ``n``) at ``t1``."""
-        t0 = self.times[-1][1]
-        last_p, last_n = self.position[-1], self.normal[-1]
+        t_last, t0 = self.times[-1]
+        last_p = Quintic(t_last, t0, self.position_blocks[-1])
+        last_n = Quintic(t_last, t0, self.normal_blocks[-1])
         q = Quintic.between(t0, t1, last_p.end, p)
         self.times.append([q.t0, q.t1])
         self.position_blocks.append(q.block)
@@ -577,15 +578,18 @@ class Planner:
         s = self._segments
         same = previous is not None and previous.track == arr.track
         max_tilt, cos_tilt, sin_tilt = self._tilt
-        status, F, v_out, n, limited, vn, racket_hit = fastplan.plan_numbers(
-            F, arr.t, arr.p, arr.v, arr.track, there, points_there, arr.lane,
-            self.pattern.normals[arr.arm][arr.lane],
-            table.track, table.arm, table.t, table.p, table.lane,
-            s.track, s.p, s.v, s.t, s.until,
-            previous.flight_time if same else math.nan,
-            pp.flight_time_adjust_s, self._offsets, pp.min_flight_time_s,
-            pp.ball_clearance_m, pp.timing_margin_s, pp.swing_time_s,
-            pp.racket_speed_max, pp.racket_acceleration_max,
+        if pp.flight_time_adjust_s > 0.0:
+            F = fastplan.flight_time(
+                F, arr.t, arr.p, target, arr.track, there, points_there,
+                table.track, table.arm, table.t, table.p, table.lane,
+                s.track, s.p, s.v, s.t, s.until,
+                previous.flight_time if same else math.nan,
+                pp.flight_time_adjust_s, self._offsets, pp.min_flight_time_s,
+                pp.ball_clearance_m, pp.timing_margin_s, pp.swing_time_s,
+                pp.racket_speed_max, pp.racket_acceleration_max,
+            )  # fmt: skip
+        status, v_out, n, limited, vn, racket_hit = fastplan.hit_numbers(
+            F, arr.p, arr.v, target, self.pattern.normals[arr.arm][arr.lane],
             pp.normal_law == "exact", max_tilt, cos_tilt, sin_tilt, self.alpha,
             self.contact_offset, 2.0,
         )  # fmt: skip

@@ -159,10 +159,13 @@ class Quintic:
         return _peaks(self.coeffs, self.duration)
 
 
+@numba.njit(cache=True)
 def rest_to_rest_time(distance: float, v_max: float, a_max: float) -> float:
     """Shortest duration [s] of a quintic rest-to-rest move over ``distance`` [m] whose peak
     speed stays within ``v_max`` and peak acceleration within ``a_max``: its peaks are
-    15/8 d/T and 10/√3 d/T²."""
+    15/8 d/T and 10/√3 d/T² (compiled, for the planner's kernels too)."""
     if distance <= 0.0:
         return 0.0
-    return max(15.0 / 8.0 * distance / v_max, np.sqrt(10.0 / np.sqrt(3.0) * distance / a_max))
+    by_speed = 15.0 / 8.0 * distance / v_max
+    by_accel = math.sqrt(10.0 / math.sqrt(3.0) * distance / a_max)
+    return by_accel if by_accel > by_speed else by_speed  # as Python's max(by_speed, by_accel)
