@@ -101,9 +101,9 @@ class DartArm:
         # DART's Jacobian rows are (ω, v); ours are (v, ω). A run of consecutive indices is
         # read as a slice (a third of a fancy index's cost; the values are the same).
         self._dof_index = _as_slice(self.dofs)
-        self._jac_index = (_JAC_ROWS, _as_slice(self.jac_columns))
-        if isinstance(self._jac_index[1], np.ndarray):
-            self._jac_index = np.ix_(_JAC_ROWS, self.jac_columns)
+        columns = _as_slice(self.jac_columns)
+        fancy = isinstance(columns, np.ndarray)
+        self._jac_index = np.ix_(_JAC_ROWS, columns) if fancy else (_JAC_ROWS, columns)
 
     def read_state(self) -> ArmState:
         """The arm's joint state and the racket's kinematics, from the encoders (exact)."""
